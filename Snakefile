@@ -1,0 +1,29 @@
+# metacirc: 0D cardiovascular models -> datasets -> metamodels -> SA, inverse problems, UQ.
+# This file is a table of contents; the rules live in workflow/rules, their logic in the
+# metacirc package (workflow/metacirc).
+
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+configfile: "config/config.yaml"
+
+
+validate(config, "workflow/schemas/config.schema.yaml")
+
+
+report: "workflow/report/workflow.rst"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/sample.smk"
+include: "workflow/rules/simulate.smk"
+include: "workflow/rules/dataset.smk"
+include: "workflow/rules/morris.smk"
+
+
+rule all:
+    input:
+        all_targets(),
+    default_target: True

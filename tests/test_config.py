@@ -1,0 +1,87 @@
+"""The study config is checked against its schema, with the offending field named."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import yaml
+from snakemake.exceptions import WorkflowError
+from snakemake.utils import validate
+
+from metacirc.config import (
+    SCHEMA_PATH,
+    ConfigError,
+    derive_seed,
+    enabled_models,
+    model_settings,
+    validate_config,
+)
+
+
+@pytest.fixture
+def default_config(repo):
+    with (repo / "config" / "config.yaml").open() as handle:
+        return yaml.safe_load(handle)
+
+
+def test_default_config_is_valid_and_gets_defaults(default_config):
+    config = validate_config(default_config)
+    assert config["split"]["test_fraction"] == 0.2
+    assert config["simulation"]["batch_size"] >= 1
+    assert enabled_models(config) == list(default_config["models"])
+
+
+def test_empty_config_is_a_valid_study():
+    config = validate_config({})
+    assert list(config["models"]) == ["perfusion"]
+    assert config["sampling"]["base_samples"] == 1024
+    assert config["filter"]["train_on"] == "physiological"
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "allowed"),
+    [
+        ({"models": {"liver": {"base_samples": 1000}}}, "models.liver.base_samples", "1024"),
+        ({"models": {"heart": {}}}, "models", "perfusion"),
+        ({"simulation": {"shards": 0}}, "simulation.shards", "minimum"),
+        ({"filter": {"train_on": "all"}}, "filter.train_on", "physiological"),
+        ({"split": {"test_fraction": 1.5}}, "split.test_fraction", "maximum"),
+        ({"sampling": {"second_order": "yes"}}, "sampling.second_order", "boolean"),
+        ({"seed": -1}, "seed", "minimum"),
+        ({"sampls": {}}, "<top level>", "sampls"),
+        ({"models": {"perfusion": {"filter_ranges": {"peak_time": [1]}}}},
+         "models.perfusion.filter_ranges.peak_time", "short"),
+    ],
+)
+def test_wrong_config_names_the_field(default_config, change, field, allowed):
+    config = copy.deepcopy(default_config)
+    for key, value in change.items():
+        config[key] = value
+    with pytest.raises(ConfigError) as error:
+        validate_config(config)
+    message = str(error.value)
+    assert f"config field {field}:" in message
+    assert allowed in message
+
+
+def test_snakemake_validate_rejects_the_same_config(default_config):
+    config = copy.deepcopy(default_config)
+    config["simulation"] = {"shards": "four"}
+    with pytest.raises(WorkflowError, match="four"):
+        validate(config, str(SCHEMA_PATH))
+
+
+def test_model_settings_take_overrides_then_globals(default_config):
+    config = validate_config(
+        {"models": {"liver": {"base_samples": 64}, "pah": {}}, "sampling": {"base_samples": 256}}
+    )
+    assert model_settings(config, "liver").base_samples == 64
+    assert model_settings(config, "pah").base_samples == 256
+    assert model_settings(config, "liver").sampling_seed != model_settings(config, "pah").sampling_seed
+
+
+def test_derived_seeds_are_stable_and_distinct():
+    assert derive_seed(1, "sampling", "liver") == derive_seed(1, "sampling", "liver")
+    assert derive_seed(1, "sampling", "liver") != derive_seed(1, "split", "liver")
+    assert derive_seed(1, "sampling", "liver") != derive_seed(2, "sampling", "liver")

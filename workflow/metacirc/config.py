@@ -1,0 +1,121 @@
+"""Study configuration: validation against the schema and per-model settings.
+
+The Snakefile validates ``config/config.yaml`` with ``snakemake.utils.validate``; this
+module does the same check outside Snakemake (for tests and for the Python API) with
+messages that name the field, and resolves each model's settings from the global sections
+and the model's own overrides, so that rules read one settled value.
+"""
+
+from __future__ import annotations
+
+import copy
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import numpy as np
+import yaml
+
+SCHEMA_PATH = Path(__file__).resolve().parents[1] / "schemas" / "config.schema.yaml"
+
+
+class ConfigError(ValueError):
+    """The study configuration breaks its schema."""
+
+
+def _schema() -> dict[str, Any]:
+    with SCHEMA_PATH.open() as handle:
+        return yaml.safe_load(handle)
+
+
+def _fill_defaults(instance: dict[str, Any], schema: dict[str, Any]) -> None:
+    """Fill missing properties with their schema defaults, recursively into objects."""
+    for key, sub in schema.get("properties", {}).items():
+        if key not in instance and "default" in sub:
+            instance[key] = copy.deepcopy(sub["default"])
+        if isinstance(instance.get(key), dict) and sub.get("type") == "object":
+            _fill_defaults(instance[key], sub)
+
+
+def _field(error: jsonschema.ValidationError) -> str:
+    path = ".".join(str(p) for p in error.absolute_path)
+    return path or "<top level>"
+
+
+def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
+    """Check ``config`` against the schema and return a copy with defaults filled in.
+
+    Raises :class:`ConfigError` naming every offending field and what it allows.
+    """
+    config = copy.deepcopy(config or {})
+    schema = _schema()
+    validator = jsonschema.Draft202012Validator(schema)
+    errors = sorted(validator.iter_errors(config), key=lambda e: list(e.absolute_path))
+    if errors:
+        lines = [f"config field {_field(e)}: {e.message}" for e in errors]
+        raise ConfigError("invalid study configuration:\n  " + "\n  ".join(lines))
+    _fill_defaults(config, schema)
+    return config
+
+
+def derive_seed(seed: int, *labels: str) -> int:
+    """A 32-bit seed for one stage, derived from the master seed and stage labels.
+
+    Stages get independent streams, and changing one label changes only that stream.
+    """
+    keys = [zlib.crc32(label.encode()) for label in labels]
+    return int(np.random.SeedSequence([seed, *keys]).generate_state(1)[0])
+
+
+@dataclass(frozen=True)
+class ModelSettings:
+    """The settled settings of one model of a study."""
+
+    name: str
+    variant: str | None
+    space_file: str | None
+    options: dict[str, Any] = field(default_factory=dict)
+    base_samples: int = 1024
+    second_order: bool = True
+    filter_ranges: dict[str, list[float | None]] = field(default_factory=dict)
+    sampling_seed: int = 0
+    split_seed: int = 0
+
+
+def model_settings(config: dict[str, Any], name: str) -> ModelSettings:
+    """Settings of model ``name`` from a validated config (global values, then overrides)."""
+    own = config["models"][name]
+    sampling = config["sampling"]
+    return ModelSettings(
+        name=name,
+        variant=own.get("variant"),
+        space_file=own.get("space_file"),
+        options=dict(own.get("options", {})),
+        base_samples=int(own.get("base_samples", sampling["base_samples"])),
+        second_order=bool(own.get("second_order", sampling["second_order"])),
+        filter_ranges=dict(own.get("filter_ranges", {})),
+        sampling_seed=derive_seed(config["seed"], "sampling", name),
+        split_seed=derive_seed(config["seed"], "split", name),
+    )
+
+
+def enabled_models(config: dict[str, Any]) -> list[str]:
+    """Names of the models the study runs, in config order."""
+    return [name for name, own in config["models"].items() if own.get("enabled", True)]
+
+
+def build_model(settings: ModelSettings):  # -> metacirc.models.Model (lazy import)
+    """The model of ``settings``: its variant, parameter-space file and option overrides."""
+    from metacirc.models import load_model
+
+    return load_model(
+        settings.name, variant=settings.variant, space_file=settings.space_file,
+        options=settings.options,
+    )
+
+
+def settings_from_dict(data: dict[str, Any]) -> ModelSettings:
+    """Rebuild :class:`ModelSettings` from its ``dataclasses.asdict`` form (rule params)."""
+    return ModelSettings(**data)

@@ -1,0 +1,137 @@
+"""The interface every 0D model shares: inputs in, outputs plus a status per sample out.
+
+A model is built from its parameter space (``config/models/<model>.yaml``). Its
+``simulate`` takes a table of inputs (one row per sample; inputs not given keep their
+defaults) and returns a table of outputs with a ``status`` and a ``reason`` per sample.
+A sample that fails (bad input, no periodic state, non-finite values, broken constraint)
+is kept with its status and NaN outputs; it never fails the batch.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+import pandas as pd
+
+from metacirc.parameters import Output, Parameter, ParameterSpace, full_inputs
+
+OK = "ok"
+INVALID_INPUT = "invalid_input"
+NOT_CONVERGED = "not_converged"
+NON_FINITE = "non_finite"
+CONSTRAINT_VIOLATED = "constraint_violated"
+CALIBRATION_FAILED = "calibration_failed"
+STATUSES = (OK, INVALID_INPUT, NOT_CONVERGED, NON_FINITE, CONSTRAINT_VIOLATED, CALIBRATION_FAILED)
+
+
+@dataclass
+class SimulationResult:
+    """Raw result of a model on a batch of valid samples.
+
+    ``outputs`` maps each declared output name to an array of shape ``(B,)`` (scalar) or
+    ``(B, size)`` (signal). ``extras`` holds further named ``(B,)`` columns a model keeps
+    for its users (for instance pre-intervention values). ``status`` and ``reason`` are
+    ``(B,)`` string arrays; outputs of a sample whose status is not ``ok`` are ignored.
+    """
+
+    outputs: dict[str, np.ndarray]
+    status: np.ndarray
+    reason: np.ndarray
+    extras: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def ok_status(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Arrays of ``n`` ``ok`` statuses and empty reasons, to be filled in by a model."""
+    return np.full(n, OK, dtype=object), np.full(n, "", dtype=object)
+
+
+class Model(ABC):
+    """Base class of the 0D models. Subclasses implement :meth:`_simulate`."""
+
+    name: ClassVar[str]
+    variants: ClassVar[tuple[str, ...]] = ("default",)
+
+    def __init__(self, space: ParameterSpace, variant: str | None = None) -> None:
+        if space.name != self.name:
+            raise ValueError(
+                f"{space.source}: parameter space is for model {space.name!r}, "
+                f"not {self.name!r}"
+            )
+        variant = variant or self.variants[0]
+        if variant not in self.variants:
+            raise ValueError(
+                f"model {self.name!r}: unknown variant {variant!r}; "
+                f"allowed variants are {list(self.variants)}"
+            )
+        self.space = space
+        self.variant = variant
+
+    @property
+    def inputs(self) -> tuple[Parameter, ...]:
+        """All inputs of the model, sampled or not."""
+        return self.space.inputs
+
+    @property
+    def sampled_inputs(self) -> tuple[Parameter, ...]:
+        return self.space.sampled_inputs
+
+    @property
+    def outputs(self) -> tuple[Output, ...]:
+        return self.space.outputs
+
+    @property
+    def options(self) -> dict:
+        return self.space.options
+
+    def simulate(self, inputs: pd.DataFrame) -> pd.DataFrame:
+        """Simulate every row of ``inputs``; return outputs, ``status`` and ``reason``.
+
+        Columns of ``inputs`` must be input names of the model (an unknown name is a
+        ``ParameterSpaceError`` naming it). A row with a NaN or an out-of-bounds value gets
+        status ``invalid_input`` and a reason naming the input, its value and its bounds.
+        The result has the index of ``inputs``.
+        """
+        values = full_inputs(self.space, inputs)
+        n = len(next(iter(values.values())))
+        status, reason = ok_status(n)
+        for p in self.inputs:
+            v = values[p.name]
+            bad = ~np.isfinite(v) | (v < p.low) | (v > p.high)
+            for i in np.flatnonzero(bad & (status == OK)):
+                status[i] = INVALID_INPUT
+                reason[i] = (
+                    f"input {p.name}={v[i]!r} outside its bounds [{p.low}, {p.high}] {p.unit}"
+                )
+        valid = np.flatnonzero(status == OK)
+        columns: dict[str, np.ndarray] = {
+            c: np.full(n, np.nan) for c in self.space.output_columns
+        }
+        extra_columns: dict[str, np.ndarray] = {}
+        if valid.size:
+            result = self._simulate({k: v[valid] for k, v in values.items()})
+            status[valid] = result.status
+            reason[valid] = result.reason
+            for o in self.outputs:
+                block = np.asarray(result.outputs[o.name], dtype=float).reshape(valid.size, o.size)
+                for k, column in enumerate(o.columns):
+                    columns[column][valid] = block[:, k]
+            for name, column_values in result.extras.items():
+                extra_columns[name] = np.full(n, np.nan)
+                extra_columns[name][valid] = column_values
+        table = pd.DataFrame({**columns, **extra_columns}, index=inputs.index)
+        output_block = table[self.space.output_columns].to_numpy()
+        non_finite = (status == OK) & ~np.isfinite(output_block).all(axis=1)
+        status[non_finite] = NON_FINITE
+        reason[non_finite] = "an output is not finite"
+        failed = status != OK
+        table.loc[failed, self.space.output_columns] = np.nan
+        table["status"] = status.astype(str)
+        table["reason"] = reason.astype(str)
+        return table
+
+    @abstractmethod
+    def _simulate(self, values: dict[str, np.ndarray]) -> SimulationResult:
+        """Simulate valid samples. ``values`` maps every input name to a ``(B,)`` array."""

@@ -1,0 +1,60 @@
+"""Figure of what the data stages kept: samples by status, and samples each range removed."""
+
+from __future__ import annotations
+
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import pandas as pd
+import seaborn as sns
+
+from metacirc.io import atomic_path
+
+
+def plot_filter_report(
+    status: pd.DataFrame, report: pd.DataFrame, model: str, target: str | os.PathLike[str]
+) -> None:
+    """Two bar charts: runs per status, and ``ok`` runs removed by each physiological range.
+
+    ``status`` is :func:`metacirc.simulation.status_counts`; ``report`` is the report of
+    :func:`metacirc.filtering.apply_filter`.
+    """
+    sns.set_theme(style="whitegrid", context="notebook")
+    fig, (ax_status, ax_ranges) = plt.subplots(
+        1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [1, 2]}
+    )
+    colours = ["#4c72b0" if s == "ok" else "#c44e52" for s in status["status"]]
+    ax_status.bar(status["status"], status["count"], color=colours)
+    ax_status.set_title(f"{model}: runs by status ({int(status['count'].sum())} runs)")
+    ax_status.set_ylabel("runs")
+    ax_status.tick_params(axis="x", rotation=30)
+    for patch, count in zip(ax_status.patches, status["count"], strict=True):
+        ax_status.annotate(
+            f"{count}", (patch.get_x() + patch.get_width() / 2, patch.get_height()),
+            ha="center", va="bottom", fontsize=9,
+        )
+
+    labels = [
+        row.output if row.output == "all ranges"
+        else f"{row.output}\n[{_fmt(row.low)}, {_fmt(row.high)}] {row.unit}"
+        for row in report.itertuples()
+    ]
+    ax_ranges.barh(labels, report["removed"], color="#dd8452", label="outside this range")
+    ax_ranges.barh(
+        labels, report["removed_only_by_this"], color="#8c613c", label="removed by this range alone"
+    )
+    ax_ranges.invert_yaxis()
+    ax_ranges.set_xlabel("converged runs removed")
+    ax_ranges.set_title("physiological filter")
+    ax_ranges.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    with atomic_path(target) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+
+
+def _fmt(value: float | None) -> str:
+    return "–" if value is None or pd.isna(value) else f"{value:g}"

@@ -1,0 +1,66 @@
+"""Train/test split and nested training subsets, shared by every surrogate.
+
+The pool is the ``ok`` samples (``train_on: converged``) or the physiological ones
+(``train_on: physiological``). A seeded permutation of the pool puts the first
+``round(test_fraction · n)`` samples in the test set; the others form the training set in
+permutation order (``train_rank``), so that the training subset of size ``n`` is
+``train_rank < n``: subsets are nested, and every method sees the same ones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from metacirc.models.base import OK
+
+TRAIN_ON = ("physiological", "converged")
+
+
+def split_pool(dataset: pd.DataFrame, train_on: str) -> np.ndarray:
+    """Boolean mask of the samples that may be used for training and testing."""
+    if train_on not in TRAIN_ON:
+        raise ValueError(f"train_on must be one of {list(TRAIN_ON)}, got {train_on!r}")
+    mask = (dataset["status"] == OK).to_numpy()
+    if train_on == "physiological":
+        mask &= dataset["physiological"].to_numpy(dtype=bool)
+    return mask
+
+
+def train_test_split(
+    dataset: pd.DataFrame, test_fraction: float, seed: int, train_on: str
+) -> pd.DataFrame:
+    """Table ``sample_id, subset ('train'|'test'), train_rank`` over the pool, by ``sample_id``.
+
+    ``train_rank`` is the position in the nested training order (``-1`` for test samples).
+    """
+    if not 0.0 < test_fraction < 1.0:
+        raise ValueError(f"test_fraction must lie strictly between 0 and 1, got {test_fraction}")
+    ids = dataset.loc[split_pool(dataset, train_on), "sample_id"].to_numpy(dtype=np.int64)
+    if ids.size < 2:
+        raise ValueError(
+            f"only {ids.size} usable samples (train_on={train_on!r}); cannot split them"
+        )
+    order = np.random.default_rng(seed).permutation(ids.size)
+    n_test = max(1, round(test_fraction * ids.size))
+    subset = np.full(ids.size, "train", dtype=object)
+    rank = np.full(ids.size, -1, dtype=np.int64)
+    subset[order[:n_test]] = "test"
+    rank[order[n_test:]] = np.arange(ids.size - n_test)
+    split = pd.DataFrame({"sample_id": ids, "subset": subset.astype(str), "train_rank": rank})
+    return split.sort_values("sample_id", kind="stable").reset_index(drop=True)
+
+
+def training_sizes(split: pd.DataFrame, requested: list[int]) -> list[int]:
+    """The sweep's training-set sizes: requested sizes that fit, plus the full set."""
+    n_train = int((split["subset"] == "train").sum())
+    sizes = sorted({s for s in requested if s < n_train} | {n_train})
+    return sizes
+
+
+def training_subset(split: pd.DataFrame, size: int) -> np.ndarray:
+    """``sample_id`` of the nested training subset of ``size`` samples, in training order."""
+    train = split[split["subset"] == "train"].sort_values("train_rank")
+    if size > len(train):
+        raise ValueError(f"training subset of {size} requested, only {len(train)} training samples")
+    return train["sample_id"].to_numpy()[:size]

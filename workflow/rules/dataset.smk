@@ -1,0 +1,56 @@
+rule filter_physiological:
+    input:
+        simulations="results/{model}/simulations.parquet",
+        status="results/{model}/status_counts.csv",
+        space=space_file,
+    output:
+        dataset="results/{model}/dataset.parquet",
+        report=report(
+            "results/{model}/filter/removed.csv",
+            caption="../report/filter.rst",
+            category="Datasets",
+            subcategory="{model}",
+        ),
+        figure=report(
+            "results/{model}/filter/removed.png",
+            caption="../report/filter.rst",
+            category="Datasets",
+            subcategory="{model}",
+        ),
+    params:
+        settings=settings_of,
+    log:
+        "logs/filter_physiological/{model}.log",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/filter_physiological.py"
+
+
+rule split_dataset:
+    input:
+        dataset="results/{model}/dataset.parquet",
+    output:
+        split="results/{model}/split/split.parquet",
+        train="results/{model}/split/train.parquet",
+        test="results/{model}/split/test.parquet",
+        sizes="results/{model}/split/training_sizes.json",
+    params:
+        test_fraction=CONFIG["split"]["test_fraction"],
+        training_sizes=CONFIG["split"]["training_sizes"],
+        train_on=CONFIG["filter"]["train_on"],
+        seed=lambda wildcards: settings_of(wildcards)["split_seed"],
+    log:
+        "logs/split_dataset/{model}.log",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/split_dataset.py"

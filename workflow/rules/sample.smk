@@ -1,0 +1,18 @@
+rule sample_design:
+    input:
+        space=space_file,
+    output:
+        design="results/{model}/design.parquet",
+        metadata="results/{model}/design.json",
+    params:
+        settings=settings_of,
+    log:
+        "logs/sample_design/{model}.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/sample_design.py"
