@@ -76,6 +76,7 @@ def test_tiny_study_runs_end_to_end_and_shard_count_does_not_change_the_data(rep
             assert (results / path).stat().st_size > 0, path
         assert (workdir / "logs" / "simulate_shard" / "perfusion").is_dir()
         datasets.append((results / "dataset.parquet").read_bytes())
-    shards = sorted(p.name for p in (tmp_path / "three_shards/results/perfusion/shards").iterdir())
+    shard_dir = tmp_path / "three_shards/results/perfusion/shards"
+    shards = sorted(p.name for p in shard_dir.glob("*-of-*.parquet") if ".design" not in p.name)
     assert shards == ["1-of-3.parquet", "2-of-3.parquet", "3-of-3.parquet"]
     assert datasets[0] == datasets[1]

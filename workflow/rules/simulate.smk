@@ -1,9 +1,26 @@
-rule simulate_shard:
+rule scatter_design:
     input:
         design="results/{model}/design.parquet",
+    output:
+        scatter.simulate("results/{{model}}/shards/{scatteritem}.design.parquet"),
+    log:
+        "logs/scatter_design/{model}.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/scatter_design.py"
+
+
+rule simulate_shard:
+    input:
+        design="results/{model}/shards/{scatteritem}.design.parquet",
         space=space_file,
     output:
-        scatter.simulate("results/{{model}}/shards/{scatteritem}.parquet"),
+        "results/{model}/shards/{scatteritem}.parquet",
     params:
         settings=settings_of,
         batch_size=CONFIG["simulation"]["batch_size"],
