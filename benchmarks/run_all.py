@@ -1,4 +1,4 @@
-"""Run every benchmark (``benchmarks/bench_*.py``) in turn; each writes benchmarks/results/<name>.json.
+"""Run every benchmark (`benchmarks/bench_*.py`); each writes benchmarks/results/<name>.json.
 
 Usage: ``python benchmarks/run_all.py [name ...]`` (names without ``bench_``; default: all).
 """

@@ -6,9 +6,6 @@ import copy
 
 import pytest
 import yaml
-from snakemake.exceptions import WorkflowError
-from snakemake.utils import validate
-
 from metacirc.config import (
     SCHEMA_PATH,
     ConfigError,
@@ -17,6 +14,8 @@ from metacirc.config import (
     model_settings,
     validate_config,
 )
+from snakemake.exceptions import WorkflowError
+from snakemake.utils import validate
 
 
 @pytest.fixture
@@ -50,8 +49,11 @@ def test_empty_config_is_a_valid_study():
         ({"sampling": {"second_order": "yes"}}, "sampling.second_order", "boolean"),
         ({"seed": -1}, "seed", "minimum"),
         ({"sampls": {}}, "<top level>", "sampls"),
-        ({"models": {"perfusion": {"filter_ranges": {"peak_time": [1]}}}},
-         "models.perfusion.filter_ranges.peak_time", "short"),
+        (
+            {"models": {"perfusion": {"filter_ranges": {"peak_time": [1]}}}},
+            "models.perfusion.filter_ranges.peak_time",
+            "short",
+        ),
     ],
 )
 def test_wrong_config_names_the_field(default_config, change, field, allowed):
@@ -78,7 +80,9 @@ def test_model_settings_take_overrides_then_globals(default_config):
     )
     assert model_settings(config, "liver").base_samples == 64
     assert model_settings(config, "pah").base_samples == 256
-    assert model_settings(config, "liver").sampling_seed != model_settings(config, "pah").sampling_seed
+    assert (
+        model_settings(config, "liver").sampling_seed != model_settings(config, "pah").sampling_seed
+    )
 
 
 def test_derived_seeds_are_stable_and_distinct():

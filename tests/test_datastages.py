@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-
 from metacirc.filtering import apply_filter
 from metacirc.io import read_table, write_table
 from metacirc.models import load_model

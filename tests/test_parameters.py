@@ -7,7 +7,6 @@ import copy
 import numpy as np
 import pandas as pd
 import pytest
-
 from metacirc.models import MODEL_CONFIG_DIR, REGISTRY
 from metacirc.parameters import (
     ParameterSpaceError,
@@ -19,10 +18,23 @@ from metacirc.parameters import (
 VALID = {
     "name": "toy",
     "inputs": [
-        {"name": "heart_rate", "unit": "1/min", "low": 50, "high": 100, "default": 70,
-         "description": "heart rate"},
-        {"name": "resistance", "unit": "mmHg*s/mL", "low": 0.5, "high": 2.0, "default": 1.0,
-         "description": "resistance", "sampled": False},
+        {
+            "name": "heart_rate",
+            "unit": "1/min",
+            "low": 50,
+            "high": 100,
+            "default": 70,
+            "description": "heart rate",
+        },
+        {
+            "name": "resistance",
+            "unit": "mmHg*s/mL",
+            "low": 0.5,
+            "high": 2.0,
+            "default": 1.0,
+            "description": "resistance",
+            "sampled": False,
+        },
     ],
     "outputs": [
         {"name": "pressure", "unit": "mmHg", "description": "mean pressure", "range": [60, None]},
@@ -88,7 +100,7 @@ def test_broken_space_names_file_entry_and_problem(write_space, path, value, mes
 
 
 def test_missing_file_is_named(tmp_path):
-    with pytest.raises(ParameterSpaceError, match="nowhere.yaml does not exist"):
+    with pytest.raises(ParameterSpaceError, match=r"nowhere\.yaml does not exist"):
         load_parameter_space(tmp_path / "nowhere.yaml")
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-
 from metacirc.parameters import parse_parameter_space
 from metacirc.sampling import design_metadata, design_size, saltelli_design
 
@@ -13,12 +12,27 @@ SPACE = parse_parameter_space(
     {
         "name": "toy",
         "inputs": [
-            {"name": f"x{k}", "unit": "1", "low": k, "high": k + 1.0 + k, "default": k + 0.5,
-             "description": "an input"}
+            {
+                "name": f"x{k}",
+                "unit": "1",
+                "low": k,
+                "high": k + 1.0 + k,
+                "default": k + 0.5,
+                "description": "an input",
+            }
             for k in range(3)
         ]
-        + [{"name": "fixed", "unit": "1", "low": 0, "high": 1, "default": 0.5,
-            "description": "not sampled", "sampled": False}],
+        + [
+            {
+                "name": "fixed",
+                "unit": "1",
+                "low": 0,
+                "high": 1,
+                "default": 0.5,
+                "description": "not sampled",
+                "sampled": False,
+            }
+        ],
         "outputs": [{"name": "y", "unit": "1", "description": "an output"}],
     },
     "toy.yaml",

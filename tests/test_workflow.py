@@ -14,7 +14,7 @@ SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
 
 
 def _copy_workflow(repo: Path, target: Path) -> Path:
-    for part in ("Snakefile", "config", "workflow"):
+    for part in ("Snakefile", "config", "workflow", "envs"):
         source = repo / part
         if source.is_dir():
             shutil.copytree(source, target / part, ignore=shutil.ignore_patterns("__pycache__"))
@@ -70,9 +70,16 @@ def test_tiny_study_runs_end_to_end_and_shard_count_does_not_change_the_data(rep
         (workdir / "config" / "config.yaml").write_text(yaml.safe_dump(tiny))
         _run(["--cores", "2", *extra], workdir)
         results = workdir / "results" / "perfusion"
-        for path in ("design.json", "simulations.parquet", "filter/removed.csv",
-                     "filter/removed.png", "split/split.parquet", "split/train.parquet",
-                     "split/test.parquet", "split/training_sizes.json"):
+        for path in (
+            "design.json",
+            "simulations.parquet",
+            "filter/removed.csv",
+            "filter/removed.png",
+            "split/split.parquet",
+            "split/train.parquet",
+            "split/test.parquet",
+            "split/training_sizes.json",
+        ):
             assert (results / path).stat().st_size > 0, path
         assert (workdir / "logs" / "simulate_shard" / "perfusion").is_dir()
         datasets.append((results / "dataset.parquet").read_bytes())

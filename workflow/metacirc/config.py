@@ -111,7 +111,9 @@ def build_model(settings: ModelSettings):  # -> metacirc.models.Model (lazy impo
     from metacirc.models import load_model
 
     return load_model(
-        settings.name, variant=settings.variant, space_file=settings.space_file,
+        settings.name,
+        variant=settings.variant,
+        space_file=settings.space_file,
         options=settings.options,
     )
 

@@ -33,9 +33,7 @@ def outside_ranges(table: pd.DataFrame, space: ParameterSpace) -> pd.DataFrame:
     return pd.DataFrame(flags, index=table.index)
 
 
-def apply_filter(
-    table: pd.DataFrame, space: ParameterSpace
-) -> tuple[pd.DataFrame, pd.DataFrame]:
+def apply_filter(table: pd.DataFrame, space: ParameterSpace) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Return ``(dataset, report)``.
 
     ``dataset`` is ``table`` with a boolean ``physiological`` column; ``report`` has one

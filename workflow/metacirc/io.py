@@ -52,9 +52,7 @@ def write_table(table: pd.DataFrame, target: str | os.PathLike[str]) -> None:
         elif target.suffix == ".csv":
             table.to_csv(tmp, index=False, float_format="%.10g")
         else:
-            raise ValueError(
-                f"cannot write table to {target}: suffix must be .parquet or .csv"
-            )
+            raise ValueError(f"cannot write table to {target}: suffix must be .parquet or .csv")
 
 
 def read_table(source: str | os.PathLike[str]) -> pd.DataFrame:

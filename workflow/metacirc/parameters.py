@@ -97,18 +97,14 @@ class ParameterSpace:
         for p in self.inputs:
             if p.name == name:
                 return p
-        raise KeyError(
-            f"{self.source}: no input named {name!r}; inputs are {self.input_names}"
-        )
+        raise KeyError(f"{self.source}: no input named {name!r}; inputs are {self.input_names}")
 
     def defaults(self) -> dict[str, float]:
         return {p.name: p.default for p in self.inputs}
 
     def salib_problem(self, names: list[str] | None = None) -> dict[str, Any]:
         """The SALib ``problem`` dict for the sampled inputs (or the named ones)."""
-        chosen = (
-            self.sampled_inputs if names is None else tuple(self.input(n) for n in names)
-        )
+        chosen = self.sampled_inputs if names is None else tuple(self.input(n) for n in names)
         return {
             "num_vars": len(chosen),
             "names": [p.name for p in chosen],
@@ -126,13 +122,9 @@ class ParameterSpace:
                 f"allowed options are {sorted(self.options)}"
             )
         merged = {**self.options, **overrides}
-        return ParameterSpace(
-            self.name, self.title, self.inputs, self.outputs, merged, self.source
-        )
+        return ParameterSpace(self.name, self.title, self.inputs, self.outputs, merged, self.source)
 
-    def with_ranges(
-        self, ranges: dict[str, list[float | None]] | None
-    ) -> ParameterSpace:
+    def with_ranges(self, ranges: dict[str, list[float | None]] | None) -> ParameterSpace:
         """A copy whose outputs' physiological ranges are replaced by ``ranges``."""
         if not ranges:
             return self
@@ -260,12 +252,8 @@ def parse_parameter_space(data: Any, source: str = "<memory>") -> ParameterSpace
         raise ParameterSpaceError(f"{source}: inputs must be a non-empty list")
     if not isinstance(outputs_raw, list) or not outputs_raw:
         raise ParameterSpaceError(f"{source}: outputs must be a non-empty list")
-    inputs = tuple(
-        _parse_input(e, f"{source}: inputs[{i}]") for i, e in enumerate(inputs_raw)
-    )
-    outputs = tuple(
-        _parse_output(e, f"{source}: outputs[{i}]") for i, e in enumerate(outputs_raw)
-    )
+    inputs = tuple(_parse_input(e, f"{source}: inputs[{i}]") for i, e in enumerate(inputs_raw))
+    outputs = tuple(_parse_output(e, f"{source}: outputs[{i}]") for i, e in enumerate(outputs_raw))
     _unique([p.name for p in inputs], source, "input")
     _unique([o.name for o in outputs], source, "output")
     if not any(p.sampled for p in inputs):

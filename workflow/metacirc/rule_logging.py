@@ -12,7 +12,7 @@ def log_to(path: str) -> logging.Logger:
     Warnings and tracebacks (which go to stderr) land in the same file, so a failed job's
     log says why it failed.
     """
-    stream = open(path, "w", buffering=1)  # noqa: SIM115 - lives as long as the job
+    stream = open(path, "w", buffering=1)
     sys.stderr = stream
     logging.basicConfig(
         stream=stream,

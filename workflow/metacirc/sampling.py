@@ -30,15 +30,14 @@ def saltelli_design(
     ``base_samples`` must be a power of two (the Sobol' sequence's balance needs it).
     """
     if base_samples < 2 or base_samples & (base_samples - 1):
-        raise ValueError(
-            f"base_samples must be a power of two (2, 4, 8, ...), got {base_samples}"
-        )
+        raise ValueError(f"base_samples must be a power of two (2, 4, 8, ...), got {base_samples}")
     problem = space.salib_problem()
     values = sobol.sample(problem, base_samples, calc_second_order=second_order, seed=seed)
     expected = design_size(problem["num_vars"], base_samples, second_order)
     if values.shape != (expected, problem["num_vars"]):
         raise RuntimeError(
-            f"SALib returned a design of shape {values.shape}, expected {(expected, problem['num_vars'])}"
+            f"SALib returned a design of shape {values.shape}, "
+            f"expected {(expected, problem['num_vars'])}"
         )
     table = pd.DataFrame(values, columns=problem["names"])
     table.insert(0, "sample_id", np.arange(len(table), dtype=np.int64))

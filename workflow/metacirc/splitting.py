@@ -23,7 +23,7 @@ def split_pool(dataset: pd.DataFrame, train_on: str) -> np.ndarray:
         raise ValueError(f"train_on must be one of {list(TRAIN_ON)}, got {train_on!r}")
     mask = (dataset["status"] == OK).to_numpy()
     if train_on == "physiological":
-        mask &= dataset["physiological"].to_numpy(dtype=bool)
+        mask = mask & dataset["physiological"].to_numpy(dtype=bool)
     return mask
 
 

@@ -1,4 +1,4 @@
-"""Rule filter_physiological: flag physiological samples; report and plot what each range removed."""
+"""Rule filter_physiological: flag physiological samples, report what each range removed."""
 
 from metacirc.config import build_model, settings_from_dict
 from metacirc.filtering import apply_filter
@@ -13,4 +13,6 @@ dataset, report = apply_filter(read_table(snakemake.input.simulations), space)
 log.info("filter report:\n%s", report.to_string(index=False))
 write_table(dataset, snakemake.output.dataset)
 write_table(report, snakemake.output.report)
-plot_filter_report(read_table(snakemake.input.status), report, settings.name, snakemake.output.figure)
+plot_filter_report(
+    read_table(snakemake.input.status), report, settings.name, snakemake.output.figure
+)

@@ -1,7 +1,6 @@
 """Rule simulate_shard: simulate one shard of a model's design."""
 
 import numba
-
 from metacirc.config import build_model, settings_from_dict
 from metacirc.io import read_table, write_table
 from metacirc.rule_logging import log_to

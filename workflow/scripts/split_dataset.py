@@ -10,8 +10,12 @@ split = train_test_split(
     dataset, snakemake.params.test_fraction, snakemake.params.seed, snakemake.params.train_on
 )
 sizes = training_sizes(split, snakemake.params.training_sizes)
-log.info("%d train, %d test; training sizes %s",
-         (split.subset == "train").sum(), (split.subset == "test").sum(), sizes)
+log.info(
+    "%d train, %d test; training sizes %s",
+    (split.subset == "train").sum(),
+    (split.subset == "test").sum(),
+    sizes,
+)
 rows = dataset.set_index("sample_id")
 write_table(split, snakemake.output.split)
 for subset, target in (("train", snakemake.output.train), ("test", snakemake.output.test)):

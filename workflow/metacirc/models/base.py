@@ -57,8 +57,7 @@ class Model(ABC):
     def __init__(self, space: ParameterSpace, variant: str | None = None) -> None:
         if space.name != self.name:
             raise ValueError(
-                f"{space.source}: parameter space is for model {space.name!r}, "
-                f"not {self.name!r}"
+                f"{space.source}: parameter space is for model {space.name!r}, not {self.name!r}"
             )
         variant = variant or self.variants[0]
         if variant not in self.variants:
@@ -106,9 +105,7 @@ class Model(ABC):
                     f"input {p.name}={v[i]!r} outside its bounds [{p.low}, {p.high}] {p.unit}"
                 )
         valid = np.flatnonzero(status == OK)
-        columns: dict[str, np.ndarray] = {
-            c: np.full(n, np.nan) for c in self.space.output_columns
-        }
+        columns: dict[str, np.ndarray] = {c: np.full(n, np.nan) for c in self.space.output_columns}
         extra_columns: dict[str, np.ndarray] = {}
         if valid.size:
             result = self._simulate({k: v[valid] for k, v in values.items()})

@@ -33,12 +33,16 @@ def plot_filter_report(
     ax_status.tick_params(axis="x", rotation=30)
     for patch, count in zip(ax_status.patches, status["count"], strict=True):
         ax_status.annotate(
-            f"{count}", (patch.get_x() + patch.get_width() / 2, patch.get_height()),
-            ha="center", va="bottom", fontsize=9,
+            f"{count}",
+            (patch.get_x() + patch.get_width() / 2, patch.get_height()),
+            ha="center",
+            va="bottom",
+            fontsize=9,
         )
 
     labels = [
-        row.output if row.output == "all ranges"
+        row.output
+        if row.output == "all ranges"
         else f"{row.output}\n[{_fmt(row.low)}, {_fmt(row.high)}] {row.unit}"
         for row in report.itertuples()
     ]
@@ -47,6 +51,19 @@ def plot_filter_report(
         labels, report["removed_only_by_this"], color="#8c613c", label="removed by this range alone"
     )
     ax_ranges.invert_yaxis()
+    widest = max(int(report["removed"].max()), 1)
+    ax_ranges.set_xlim(0, widest * 1.15)
+    for y, (removed, alone) in enumerate(
+        zip(report["removed"], report["removed_only_by_this"], strict=True)
+    ):
+        ax_ranges.annotate(
+            f"{removed} ({alone} alone)",
+            (removed, y),
+            xytext=(3, 0),
+            textcoords="offset points",
+            va="center",
+            fontsize=8,
+        )
     ax_ranges.set_xlabel("converged runs removed")
     ax_ranges.set_title("physiological filter")
     ax_ranges.legend(loc="lower right", fontsize=8)
