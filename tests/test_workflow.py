@@ -14,6 +14,7 @@ SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
 
 
 def _copy_workflow(repo: Path, target: Path) -> Path:
+    target.mkdir(parents=True, exist_ok=True)
     for part in ("Snakefile", "config", "workflow", "envs"):
         source = repo / part
         if source.is_dir():

@@ -86,7 +86,7 @@ class ModelSettings:
 
 def model_settings(config: dict[str, Any], name: str) -> ModelSettings:
     """Settings of model ``name`` from a validated config (global values, then overrides)."""
-    own = config["models"][name]
+    own = config["models"].get(name, {})  # a model used only by, e.g., Morris screening
     sampling = config["sampling"]
     return ModelSettings(
         name=name,

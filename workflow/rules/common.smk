@@ -15,7 +15,7 @@ scattergather:
 
 
 wildcard_constraints:
-    model="|".join(CONFIG["models"]),
+    model="|".join(sorted(set(CONFIG["models"]) | {CONFIG["morris"]["model"]})),
 
 
 def settings_of(wildcards):
@@ -31,7 +31,7 @@ def settings_of(wildcards):
 
 def space_file(wildcards):
     """The parameter-space file of the model of a job (an input, so edits rerun it)."""
-    own = CONFIG["models"][wildcards.model].get("space_file")
+    own = CONFIG["models"].get(wildcards.model, {}).get("space_file")
     return own or f"config/models/{wildcards.model}.yaml"
 
 
