@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-
 from metacirc.models import REGISTRY, load_model
 from metacirc.models.base import INVALID_INPUT, OK, STATUSES
 from metacirc.parameters import ParameterSpaceError

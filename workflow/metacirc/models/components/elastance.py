@@ -1,0 +1,57 @@
+"""Time-varying elastance chamber and its raised-cosine activation (spec §2).
+
+A chamber of volume ``V`` (mL) has pressure p = (E_B + E_A·e(t))·(V − V0) (mmHg), with
+passive elastance E_B and active elastance E_A (mmHg/mL). The activation e(t) ∈ [0, 1]
+rises as ½(1 − cos(πτ/T_C)) over the contraction time T_C after the onset t_C, falls as
+½(1 + cos(πτ'/T_R)) over the relaxation time T_R, and is 0 otherwise; times are taken
+modulo the heart period T = 60/HR (s), so a relaxation may wrap into the next beat.
+Defaults (Regazzoni, fractions of T): see :data:`CHAMBER_DEFAULTS`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+#: Default chamber parameters (Regazzoni et al. 2022): active and passive elastance
+#: (mmHg/mL), contraction and relaxation durations and onset (fractions of the period),
+#: unloaded volume (mL).
+CHAMBER_DEFAULTS: dict[str, dict[str, float]] = {
+    "la": {"e_active": 0.07, "e_passive": 0.09, "t_contraction": 0.17,
+           "t_relaxation": 0.17, "onset": 0.80, "v0_ml": 4.0},
+    "lv": {"e_active": 2.75, "e_passive": 0.08, "t_contraction": 0.34,
+           "t_relaxation": 0.17, "onset": 0.00, "v0_ml": 5.0},
+    "ra": {"e_active": 0.06, "e_passive": 0.07, "t_contraction": 0.17,
+           "t_relaxation": 0.17, "onset": 0.80, "v0_ml": 4.0},
+    "rv": {"e_active": 0.55, "e_passive": 0.05, "t_contraction": 0.34,
+           "t_relaxation": 0.17, "onset": 0.00, "v0_ml": 10.0},
+}
+
+
+@numba.njit(cache=True)
+def activation(
+    t_s: float, period_s: float, onset_s: float, contraction_s: float, relaxation_s: float
+) -> float:
+    """Raised-cosine activation e(t) ∈ [0, 1] of a chamber at time ``t_s`` (s).
+
+    Contraction over ``contraction_s`` from ``onset_s``, relaxation over ``relaxation_s``
+    right after; all times in s, phase taken modulo ``period_s``. Requires
+    contraction_s + relaxation_s ≤ period_s.
+    """
+    shifted = t_s - onset_s
+    tau = shifted - period_s * math.floor(shifted / period_s)
+    if tau < contraction_s:
+        return 0.5 * (1.0 - math.cos(math.pi * tau / contraction_s))
+    tau -= contraction_s
+    if tau < relaxation_s:
+        return 0.5 * (1.0 + math.cos(math.pi * tau / relaxation_s))
+    return 0.0
+
+
+@numba.njit(cache=True)
+def chamber_pressure(
+    volume_ml: float, e_active: float, e_passive: float, act: float, v0_ml: float
+) -> float:
+    """Pressure (mmHg) of an elastance chamber: (E_B + E_A·e)·(V − V0)."""
+    return (e_passive + e_active * act) * (volume_ml - v0_ml)

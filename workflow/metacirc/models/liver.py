@@ -1,0 +1,695 @@
+"""Model 1: portal pressure after partial hepatectomy (spec/models.md §3).
+
+Closed loop of ten volumes (mL)::
+
+    LA -mitral-> LV -aortic-> systemic arteries (C_ar)
+        arteries -R_HA-> portal node (C_pv)    [hepatic artery]
+        arteries -R_dig-> portal node          [digestive organs: the portal vein flow]
+        arteries -R_rem-> systemic veins (C_sv) [remaining circulation]
+        portal node -liver (R_L || R_R)-> vena cava (C_vc)
+        systemic veins -R_ven-> vena cava
+    vena cava -R_vc-> RA -tricuspid-> RV -pulmonary-> pulmonary arteries (C_pa)
+        -R_pa-> pulmonary veins (C_pvn) -R_pvn-> LA
+
+Chambers are time-varying elastances (:mod:`.components.elastance`), valves smooth diodes
+(:mod:`.components.valves`), vessels linear compliances with zero unstressed volume (their
+volume states are stressed volumes) and linear resistances.
+
+Per sample:
+
+1. Resistances from the six targets (mean steady-state relations of the resistive network,
+   spec §3): R_HA = (MAP_m − P_PV,m)/Q_HA,m, R_dig = (MAP_m − P_PV,m)/Q_PV,m,
+   R_liv = (P_PV,m − P_VC,m)/(Q_HA,m + Q_PV,m), R_rem = (MAP_m − P_sv)/Q_rem with
+   Q_rem = CO_m − Q_HA,m − Q_PV,m and P_sv = P_VC,m + R_ven·Q_rem; hemi-livers in parallel
+   with conductance proportional to lobe volume, R_L = R_liv (V_L + V_R)/V_L,
+   R_R = R_liv (V_L + V_R)/V_R. At CO = CO_m and P_VC = P_VC,m every target is then met
+   exactly; P_VC itself is set by the heart and the blood volume.
+2. Calibration (pre-operative): the stressed blood volume is adjusted, during the transient
+   and then verified at fixed volume, until the periodic cardiac output equals CO_m (the
+   solver's :class:`~metacirc.models.solver.MeanCalibration`; tolerance in the options).
+3. Resection (option ``resection``): right hepatectomy leaves R_L, left leaves R_R, a
+   fraction f gives R_liv/(1 − f). The loop is re-simulated from the pre-operative periodic
+   state at the same blood volume to its new periodic state.
+
+The twelve outputs are post-operative; their pre-operative values are kept as extras named
+``pre_<output>``, with the calibrated stressed volume, the liver resistances and the beats
+each stage took (:data:`EXTRA_NAMES`).
+
+Numerics (:mod:`.solver`): RK4 at 200 steps per beat, 400 or more for a sample whose
+fastest time constant is short (:func:`fastest_time_constant`); Anderson-accelerated
+periodic state, the calibration folded into the accelerated map. The cardiac output is
+read as the mean outflow of the systemic arteries, equal to the mean aortic-valve flow over
+a periodic beat and free of the valve flow's sharp edges. Per run (calibration and
+resection) about 18 beats; the tests hold every output to 0.5 % of scipy's Radau.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any, ClassVar
+
+import numba
+import numpy as np
+
+from metacirc.models import MODEL_CONFIG_DIR
+from metacirc.models import cycle_outputs as co
+from metacirc.models.base import (
+    CALIBRATION_FAILED,
+    CONSTRAINT_VIOLATED,
+    NON_FINITE,
+    NOT_CONVERGED,
+    Model,
+    SimulationResult,
+    ok_status,
+)
+from metacirc.models.components.elastance import activation, chamber_pressure
+from metacirc.models.components.valves import valve_flow
+from metacirc.models.components.vessels import distensible_resistance
+from metacirc.models.solver import (
+    MeanCalibration,
+    PeriodicOptions,
+    PeriodicSolution,
+    model_function,
+    solve_periodic,
+    steps_for_time_constant,
+)
+from metacirc.parameters import load_parameter_space
+
+# State vector: volumes in mL (chambers total volume, vessels stressed volume).
+LA, LV, RA, RV, AR, PV, SV, VC, PA, PVN = range(10)
+N_STATES = 10
+STATE_NAMES = (
+    "left_atrium", "left_ventricle", "right_atrium", "right_ventricle", "systemic_arteries",
+    "portal_node", "systemic_veins", "vena_cava", "pulmonary_arteries", "pulmonary_veins",
+)
+CHAMBERS = ("la", "lv", "ra", "rv")
+
+# Parameter row: period, then per chamber (LA, LV, RA, RV) E_A, E_B, onset, T_C, T_R, V0,
+# then compliances, resistances, valve settings, liver distensibility.
+P_PERIOD = 0
+P_CHAMBER = 1  # + 6·k for chamber k: E_A, E_B, onset s, T_C s, T_R s, V0 mL
+P_C_AR, P_C_PV, P_C_SV, P_C_VC, P_C_PA, P_C_PVN = range(25, 31)
+P_R_HA, P_R_DIG, P_R_LIVER, P_R_REM, P_R_VEN, P_R_VC, P_R_PA, P_R_PVN = range(31, 39)
+P_LOG_RMIN, P_LOG_RMAX, P_STEEPNESS = range(39, 42)
+P_DISTENSIBILITY, P_PORTAL_REF = range(42, 44)
+# Derived for speed (set by build_parameters / set_liver_resistance): elastances 1/C of the
+# vessels (mmHg/mL) and conductances 1/R (mL/s/mmHg).
+P_E_AR, P_E_PV, P_E_SV, P_E_VC, P_E_PA, P_E_PVN = range(44, 50)
+P_G_HA, P_G_DIG, P_G_SPLANCHNIC, P_G_LIVER, P_G_REM, P_G_VEN, P_G_VC, P_G_PA, P_G_PVN = range(
+    50, 59)
+N_PARAMS = 59
+
+# Observed channels.
+(O_P_LA, O_P_LV, O_P_RA, O_P_RV, O_P_AR, O_P_PV, O_P_SV, O_P_VC, O_P_PA, O_P_PVN,
+ O_Q_AV, O_Q_HA, O_Q_DIG, O_Q_LIVER, O_V_LA, O_V_LV, O_V_RA, O_V_RV, O_Q_ARTERIAL) = range(19)
+N_OBSERVED = 19
+
+#: The twelve outputs, in the order of config/models/liver.yaml.
+OUTPUT_NAMES = (
+    "mean_arterial_pressure", "portal_pressure", "vena_cava_pressure", "cardiac_output",
+    "hepatic_artery_flow", "portal_vein_flow", "lv_ejection_fraction", "mean_la_pressure",
+    "peak_pa_pressure", "ra_end_diastolic_volume", "rv_end_diastolic_volume",
+    "la_end_diastolic_volume",
+)
+
+#: L/min to mL/s.
+ML_S_PER_L_MIN = 1000.0 / 60.0
+
+#: Extra columns besides the ``pre_<output>`` ones.
+EXTRA_NAMES = (
+    "stressed_blood_volume_ml", "pre_cycles", "post_cycles",
+    "pre_liver_resistance_mmhg_s_per_ml", "post_liver_resistance_mmhg_s_per_ml",
+)
+
+
+@numba.njit(cache=True)
+def _activation(t, p, k, period):
+    """Activation e(t) of chamber ``k`` (0 LA, 1 LV, 2 RA, 3 RV)."""
+    base = P_CHAMBER + 6 * k
+    return activation(t, period, p[base + 2], p[base + 3], p[base + 4])
+
+
+@numba.njit(cache=True)
+def _same_timing(p, j, k):
+    """Whether chambers ``j`` and ``k`` share onset, contraction and relaxation times."""
+    a = P_CHAMBER + 6 * j
+    b = P_CHAMBER + 6 * k
+    return p[a + 2] == p[b + 2] and p[a + 3] == p[b + 3] and p[a + 4] == p[b + 4]
+
+
+@numba.njit(cache=True)
+def _chamber_pressures(t, y, p):
+    """Pressures (mmHg) of LA, LV, RA, RV, as a tuple.
+
+    The right chambers reuse the left chambers' activation when their timings are equal
+    (the default), which saves half of the cosines.
+    """
+    period = p[P_PERIOD]
+    act_la = _activation(t, p, 0, period)
+    act_lv = _activation(t, p, 1, period)
+    act_ra = act_la if _same_timing(p, 0, 2) else _activation(t, p, 2, period)
+    act_rv = act_lv if _same_timing(p, 1, 3) else _activation(t, p, 3, period)
+    b = P_CHAMBER
+    return (
+        chamber_pressure(y[LA], p[b], p[b + 1], act_la, p[b + 5]),
+        chamber_pressure(y[LV], p[b + 6], p[b + 7], act_lv, p[b + 11]),
+        chamber_pressure(y[RA], p[b + 12], p[b + 13], act_ra, p[b + 17]),
+        chamber_pressure(y[RV], p[b + 18], p[b + 19], act_rv, p[b + 23]),
+    )
+
+
+@numba.njit(cache=True)
+def _liver_conductance(pressure_pv, p):
+    """Conductance of the (remaining) liver, mL/s/mmHg, at portal pressure ``pressure_pv``.
+
+    Constant unless the distensibility κ (1/mmHg) is set: then the sinusoidal bed is a
+    distensible tube, R = R_ref·(V_ref/V)² with V/V_ref = 1 + κ·(P_PV − P_ref), P_ref the
+    pre-operative target portal pressure.
+    """
+    if p[P_DISTENSIBILITY] == 0.0:
+        return p[P_G_LIVER]
+    return 1.0 / distensible_resistance(pressure_pv, p[P_R_LIVER], p[P_PORTAL_REF], 1.0,
+                                        p[P_DISTENSIBILITY])
+
+
+@model_function
+def liver_rhs(t, y, p, dydt):
+    """Volume rates (mL/s) of the ten compartments at time ``t`` (s); see the module doc."""
+    pressure_la, pressure_lv, pressure_ra, pressure_rv = _chamber_pressures(t, y, p)
+    pressure_ar = y[AR] * p[P_E_AR]
+    pressure_pv = y[PV] * p[P_E_PV]
+    pressure_sv = y[SV] * p[P_E_SV]
+    pressure_vc = y[VC] * p[P_E_VC]
+    pressure_pa = y[PA] * p[P_E_PA]
+    pressure_pvn = y[PVN] * p[P_E_PVN]
+    lo, hi, k = p[P_LOG_RMIN], p[P_LOG_RMAX], p[P_STEEPNESS]
+    q_mitral = valve_flow(pressure_la, pressure_lv, lo, hi, k)
+    q_aortic = valve_flow(pressure_lv, pressure_ar, lo, hi, k)
+    q_tricuspid = valve_flow(pressure_ra, pressure_rv, lo, hi, k)
+    q_pulmonary = valve_flow(pressure_rv, pressure_pa, lo, hi, k)
+    q_splanchnic = (pressure_ar - pressure_pv) * p[P_G_SPLANCHNIC]
+    q_liver = (pressure_pv - pressure_vc) * _liver_conductance(pressure_pv, p)
+    q_remaining = (pressure_ar - pressure_sv) * p[P_G_REM]
+    q_veins = (pressure_sv - pressure_vc) * p[P_G_VEN]
+    q_cava = (pressure_vc - pressure_ra) * p[P_G_VC]
+    q_lung_arteries = (pressure_pa - pressure_pvn) * p[P_G_PA]
+    q_lung_veins = (pressure_pvn - pressure_la) * p[P_G_PVN]
+    dydt[LA] = q_lung_veins - q_mitral
+    dydt[LV] = q_mitral - q_aortic
+    dydt[RA] = q_cava - q_tricuspid
+    dydt[RV] = q_tricuspid - q_pulmonary
+    dydt[AR] = q_aortic - q_splanchnic - q_remaining
+    dydt[PV] = q_splanchnic - q_liver
+    dydt[SV] = q_remaining - q_veins
+    dydt[VC] = q_liver + q_veins - q_cava
+    dydt[PA] = q_pulmonary - q_lung_arteries
+    dydt[PVN] = q_lung_arteries - q_lung_veins
+
+
+@model_function
+def liver_observe(t, y, p, out):
+    """Pressures (mmHg), flows (mL/s) and chamber volumes (mL) at time ``t`` (s).
+
+    ``O_Q_ARTERIAL`` is the total outflow of the systemic arteries. Over a periodic beat its
+    mean equals the mean aortic-valve flow (the arterial volume returns to its start), and
+    being smooth it is averaged exactly on the output grid, where the valve flow's sharp
+    opening and closing cost about 0.1 % at 200 points: the cardiac output is read from it.
+    """
+    out[O_P_LA], out[O_P_LV], out[O_P_RA], out[O_P_RV] = _chamber_pressures(t, y, p)
+    out[O_P_AR] = y[AR] * p[P_E_AR]
+    out[O_P_PV] = y[PV] * p[P_E_PV]
+    out[O_P_SV] = y[SV] * p[P_E_SV]
+    out[O_P_VC] = y[VC] * p[P_E_VC]
+    out[O_P_PA] = y[PA] * p[P_E_PA]
+    out[O_P_PVN] = y[PVN] * p[P_E_PVN]
+    out[O_Q_AV] = valve_flow(out[O_P_LV], out[O_P_AR], p[P_LOG_RMIN], p[P_LOG_RMAX],
+                             p[P_STEEPNESS])
+    out[O_Q_HA] = (out[O_P_AR] - out[O_P_PV]) * p[P_G_HA]
+    out[O_Q_DIG] = (out[O_P_AR] - out[O_P_PV]) * p[P_G_DIG]
+    out[O_Q_LIVER] = (out[O_P_PV] - out[O_P_VC]) * _liver_conductance(out[O_P_PV], p)
+    out[O_V_LA] = y[LA]
+    out[O_V_LV] = y[LV]
+    out[O_V_RA] = y[RA]
+    out[O_V_RV] = y[RV]
+    out[O_Q_ARTERIAL] = out[O_Q_HA] + out[O_Q_DIG] + (out[O_P_AR] - out[O_P_SV]) * p[P_G_REM]
+
+
+@functools.cache
+def shipped_options() -> dict[str, Any]:
+    """Options of the shipped ``config/models/liver.yaml``: the defaults of every option."""
+    return load_parameter_space(MODEL_CONFIG_DIR / "liver.yaml").options
+
+
+def merged_options(options: dict[str, Any]) -> dict[str, Any]:
+    """``options`` completed, key by key at every level, from :func:`shipped_options`.
+
+    An override of a nested option (``{"solver": {"max_cycles": 80}}``) keeps the other
+    sub-keys. Unknown keys at any level are an error naming the key and the allowed ones.
+    """
+
+    def merge(default: Any, given: Any, where: str) -> Any:
+        if isinstance(default, dict):
+            if not isinstance(given, dict):
+                raise ValueError(f"liver option {where} must be a mapping, got {given!r}")
+            unknown = sorted(set(given) - set(default))
+            if unknown:
+                raise ValueError(
+                    f"liver option {where}: unknown key(s) {unknown}; allowed are "
+                    f"{sorted(default)}"
+                )
+            return {k: merge(v, given.get(k, v), f"{where}.{k}") for k, v in default.items()}
+        return given
+
+    return merge(shipped_options(), options, "options")
+
+
+def resected_liver_resistance(
+    r_liver: np.ndarray, left_volume_ml: np.ndarray, right_volume_ml: np.ndarray,
+    resection: str | float,
+) -> np.ndarray:
+    """Resistance (mmHg·s/mL) of the liver left after ``resection``.
+
+    ``"right"`` (right hepatectomy) leaves the left lobe, R_L = R_liv (V_L + V_R)/V_L;
+    ``"left"`` leaves R_R = R_liv (V_L + V_R)/V_R; a number f in (0, 1) removes that
+    fraction of the liver's conductance, R_liv/(1 − f).
+    """
+    total = left_volume_ml + right_volume_ml
+    if resection == "right":
+        return r_liver * total / left_volume_ml
+    if resection == "left":
+        return r_liver * total / right_volume_ml
+    if isinstance(resection, bool) or not isinstance(resection, (int, float)):
+        raise ValueError(
+            f"liver option resection must be 'right', 'left' or a fraction in (0, 1), "
+            f"got {resection!r}"
+        )
+    if not 0.0 < float(resection) < 1.0:
+        raise ValueError(f"liver option resection: a fraction must lie in (0, 1), got {resection}")
+    return r_liver / (1.0 - float(resection))
+
+
+def target_resistances(values: dict[str, np.ndarray], r_veins: float) -> dict[str, np.ndarray]:
+    """Peripheral resistances (mmHg·s/mL) derived from the six targets (spec §3)."""
+    q_ha = values["target_hepatic_artery_flow"] * ML_S_PER_L_MIN
+    q_pv = values["target_portal_vein_flow"] * ML_S_PER_L_MIN
+    q_remaining = values["target_cardiac_output"] * ML_S_PER_L_MIN - q_ha - q_pv
+    p_ar = values["target_mean_arterial_pressure"]
+    p_pv = values["target_portal_pressure"]
+    p_vc = values["target_vena_cava_pressure"]
+    p_sv = p_vc + r_veins * q_remaining
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return {
+            "hepatic_artery": (p_ar - p_pv) / q_ha,
+            "digestive": (p_ar - p_pv) / q_pv,
+            "liver": (p_pv - p_vc) / (q_ha + q_pv),
+            "remaining": (p_ar - p_sv) / q_remaining,
+            "systemic_vein_pressure": p_sv,
+            "remaining_flow": q_remaining,
+        }
+
+
+def constraint_reasons(values: dict[str, np.ndarray], r_veins: float) -> np.ndarray:
+    """Per sample, why its targets are inconsistent ("" when they are consistent)."""
+    n = len(values["heart_rate"])
+    reasons = np.full(n, "", dtype=object)
+    p_ar = values["target_mean_arterial_pressure"]
+    p_pv = values["target_portal_pressure"]
+    p_vc = values["target_vena_cava_pressure"]
+    co_m = values["target_cardiac_output"]
+    liver_flow = values["target_hepatic_artery_flow"] + values["target_portal_vein_flow"]
+    q_remaining = (co_m - liver_flow) * ML_S_PER_L_MIN
+    p_sv = p_vc + r_veins * q_remaining
+    checks = (
+        (~(p_ar > p_pv), "target MAP {a:.4g} mmHg must exceed target portal pressure {b:.4g} mmHg",
+         p_ar, p_pv),
+        (~(p_pv > p_vc),
+         "target portal pressure {a:.4g} mmHg must exceed target vena cava pressure {b:.4g} mmHg",
+         p_pv, p_vc),
+        (~(liver_flow < co_m),
+         "target hepatic artery + portal vein flow {a:.4g} L/min must be below target CO "
+         "{b:.4g} L/min", liver_flow, co_m),
+        (~(p_ar > p_sv),
+         "target MAP {a:.4g} mmHg must exceed the systemic venous pressure {b:.4g} mmHg it "
+         "implies", p_ar, p_sv),
+    )
+    for bad, text, a, b in checks:
+        for i in np.flatnonzero(bad & (reasons == "")):
+            reasons[i] = text.format(a=a[i], b=b[i])
+    return reasons
+
+
+def build_parameters(
+    values: dict[str, np.ndarray], settings: dict[str, Any], r_liver: np.ndarray,
+    resistances: dict[str, np.ndarray],
+) -> np.ndarray:
+    """Parameter rows (B, N_PARAMS) for :func:`liver_rhs` with liver resistance ``r_liver``."""
+    n = len(values["heart_rate"])
+    p = np.empty((n, N_PARAMS))
+    period = 60.0 / values["heart_rate"]
+    p[:, P_PERIOD] = period
+    for k, chamber in enumerate(CHAMBERS):
+        timing = settings["chambers"][chamber]
+        base = P_CHAMBER + 6 * k
+        p[:, base] = values[f"{chamber}_active_elastance"]
+        p[:, base + 1] = values[f"{chamber}_passive_elastance"]
+        p[:, base + 2] = timing["onset"] * period
+        p[:, base + 3] = timing["t_contraction"] * period
+        p[:, base + 4] = timing["t_relaxation"] * period
+        p[:, base + 5] = timing["v0_ml"]
+    comp = settings["compliances_ml_per_mmhg"]
+    res = settings["resistances_mmhg_s_per_ml"]
+    p[:, P_C_AR] = comp["systemic_arteries"]
+    p[:, P_C_PV] = comp["portal"]
+    p[:, P_C_SV] = comp["systemic_veins"]
+    p[:, P_C_VC] = values["vena_cava_compliance"]
+    p[:, P_C_PA] = comp["pulmonary_arteries"]
+    p[:, P_C_PVN] = comp["pulmonary_veins"]
+    p[:, P_R_HA] = resistances["hepatic_artery"]
+    p[:, P_R_DIG] = resistances["digestive"]
+    p[:, P_R_REM] = resistances["remaining"]
+    p[:, P_R_VEN] = res["systemic_veins"]
+    p[:, P_R_VC] = res["vena_cava"]
+    p[:, P_R_PA] = res["pulmonary_arteries"]
+    p[:, P_R_PVN] = res["pulmonary_veins"]
+    valves = settings["valves"]
+    p[:, P_LOG_RMIN] = math.log10(valves["r_min"])
+    p[:, P_LOG_RMAX] = math.log10(valves["r_max"])
+    p[:, P_STEEPNESS] = valves["steepness_per_mmhg"]
+    p[:, P_DISTENSIBILITY] = settings["liver_distensibility_per_mmhg"]
+    p[:, P_PORTAL_REF] = values["target_portal_pressure"]
+    for e, c in ((P_E_AR, P_C_AR), (P_E_PV, P_C_PV), (P_E_SV, P_C_SV), (P_E_VC, P_C_VC),
+                 (P_E_PA, P_C_PA), (P_E_PVN, P_C_PVN)):
+        p[:, e] = 1.0 / p[:, c]
+    for g, r in ((P_G_HA, P_R_HA), (P_G_DIG, P_R_DIG), (P_G_REM, P_R_REM), (P_G_VEN, P_R_VEN),
+                 (P_G_VC, P_R_VC), (P_G_PA, P_R_PA), (P_G_PVN, P_R_PVN)):
+        p[:, g] = 1.0 / p[:, r]
+    p[:, P_G_SPLANCHNIC] = p[:, P_G_HA] + p[:, P_G_DIG]
+    set_liver_resistance(p, r_liver)
+    return p
+
+
+def set_liver_resistance(params: np.ndarray, r_liver: np.ndarray) -> None:
+    """Set the liver resistance (mmHg·s/mL) of parameter rows, and its conductance."""
+    params[:, P_R_LIVER] = r_liver
+    params[:, P_G_LIVER] = 1.0 / params[:, P_R_LIVER]
+
+
+def initial_state(values: dict[str, np.ndarray], params: np.ndarray) -> np.ndarray:
+    """Volumes (B, 10) near the pre-operative periodic state at CO = CO_m, start of a beat.
+
+    The heart's filling pressures are estimated from the elastances: a ventricle ejecting
+    SV = CO_m/HR against its outflow pressure ends systole at V0 + P_out/(E_A + E_B) and
+    fills to EDV = that + SV, at end-diastolic pressure E_B (EDV − V0); that pressure stands
+    for its atrium's mean, and the atrium's volume follows from its elastance at t = 0
+    (late in its contraction). The resistive network then gives every vessel's mean
+    pressure at CO = CO_m (the targets shifted by the estimated vena cava pressure minus its
+    target); the arteries start at their end-diastolic pressure, estimated as the mean
+    less 0.3·SV/C (a fit to converged states). These only set where the solver starts.
+    """
+    flow = values["target_cardiac_output"] * ML_S_PER_L_MIN
+    period = params[:, P_PERIOD]
+    stroke = flow * period
+    vol = np.empty((len(flow), N_STATES))
+
+    def chamber(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        base = P_CHAMBER + 6 * k
+        act = np.array([activation(0.0, period[i], params[i, base + 2], params[i, base + 3],
+                                   params[i, base + 4]) for i in range(len(flow))])
+        return params[:, base], params[:, base + 1], params[:, base + 5], act
+
+    ea_lv, eb_lv, v0_lv, _ = chamber(1)
+    ea_rv, eb_rv, v0_rv, _ = chamber(3)
+    ea_la, eb_la, v0_la, act_la = chamber(0)
+    ea_ra, eb_ra, v0_ra, act_ra = chamber(2)
+    p_ar = values["target_mean_arterial_pressure"]
+    edv_lv = v0_lv + p_ar / (ea_lv + eb_lv) + stroke
+    p_la = eb_lv * (edv_lv - v0_lv)
+    p_pvn = p_la + flow * params[:, P_R_PVN]
+    p_pa = p_pvn + flow * params[:, P_R_PA]
+    edv_rv = v0_rv + p_pa / (ea_rv + eb_rv) + stroke
+    p_ra = eb_rv * (edv_rv - v0_rv)
+    p_vc = p_ra + flow * params[:, P_R_VC]
+    shift = p_vc - values["target_vena_cava_pressure"]
+    vol[:, LA] = v0_la + p_la / (eb_la + ea_la * act_la)
+    vol[:, LV] = edv_lv
+    vol[:, RA] = v0_ra + p_ra / (eb_ra + ea_ra * act_ra)
+    vol[:, RV] = edv_rv
+    vol[:, AR] = (p_ar + shift) * params[:, P_C_AR] - 0.3 * stroke
+    vol[:, PV] = (values["target_portal_pressure"] + shift) * params[:, P_C_PV]
+    q_remaining = flow - (values["target_hepatic_artery_flow"]
+                          + values["target_portal_vein_flow"]) * ML_S_PER_L_MIN
+    vol[:, SV] = (p_vc + params[:, P_R_VEN] * q_remaining) * params[:, P_C_SV]
+    vol[:, VC] = p_vc * params[:, P_C_VC]
+    vol[:, PA] = p_pa * params[:, P_C_PA] - 0.3 * stroke
+    vol[:, PVN] = p_pvn * params[:, P_C_PVN]
+    return vol
+
+
+def stressed_volume(state: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """Stressed blood volume (mL): vessel volumes plus chamber volumes above V0."""
+    unloaded = sum(params[:, P_CHAMBER + 6 * k + 5] for k in range(len(CHAMBERS)))
+    return state.sum(axis=1) - unloaded
+
+
+def calibration_for(values: dict[str, np.ndarray], params: np.ndarray,
+                    settings: dict[str, Any]) -> MeanCalibration:
+    """CO calibration: add stressed volume, spread as each compartment's compliance.
+
+    The first guess of d(mean aortic flow)/d(volume) (1/s) is HR/(2·E_B,RV·C_total): a
+    volume spread over the total compliance C_total raises the RV filling pressure by
+    ΔV/C_total, its end-diastolic volume by that over E_B,RV, and its stroke volume by about
+    half of it (fit on converged states; the solver's secant model corrects it).
+    """
+    compliance = np.empty((len(params), N_STATES))
+    for k, index in enumerate((LA, LV, RA, RV)):
+        compliance[:, index] = 1.0 / params[:, P_CHAMBER + 6 * k + 1]
+    for index, column in ((AR, P_C_AR), (PV, P_C_PV), (SV, P_C_SV), (VC, P_C_VC),
+                          (PA, P_C_PA), (PVN, P_C_PVN)):
+        compliance[:, index] = params[:, column]
+    total = compliance.sum(axis=1)
+    slope = 0.5 / (params[:, P_PERIOD] * params[:, P_CHAMBER + 6 * 3 + 1] * total)
+    cal = settings["calibration"]
+    return MeanCalibration(
+        channel=O_Q_ARTERIAL,
+        target=values["target_cardiac_output"] * ML_S_PER_L_MIN,
+        direction=compliance / total[:, None],
+        slope=slope,
+        tolerance=float(cal["tolerance"]),
+        max_step_ml=float(cal["max_step_ml"]),
+    )
+
+
+def fastest_time_constant(params: np.ndarray) -> np.ndarray:
+    """Fastest time constant (s) of each parameter row: R times the series compliance.
+
+    Open valves against the chambers at peak elastance, the liver between the portal node
+    and the vena cava, and the small venous resistances. It sets the RK4 step of a sample
+    (:func:`~metacirc.models.solver.steps_for_time_constant`); only a near-zero porto-caval
+    gradient (a tiny liver resistance) makes it shorter than the aortic valve's ~2 ms.
+    """
+    r_min = 10.0 ** params[:, P_LOG_RMIN]
+
+    def chamber(k: int, peak: bool) -> np.ndarray:
+        base = P_CHAMBER + 6 * k
+        return params[:, base + 1] + (params[:, base] if peak else 0.0)
+
+    e = {name: params[:, col] for name, col in (("ar", P_E_AR), ("pv", P_E_PV), ("sv", P_E_SV),
+                                                ("vc", P_E_VC), ("pa", P_E_PA),
+                                                ("pvn", P_E_PVN))}
+    candidates = (
+        r_min / (chamber(1, True) + e["ar"]),  # aortic valve
+        r_min / (chamber(3, True) + e["pa"]),  # pulmonary valve
+        r_min / (chamber(0, True) + chamber(1, False)),  # mitral valve
+        r_min / (chamber(2, True) + chamber(3, False)),  # tricuspid valve
+        params[:, P_R_LIVER] / (e["pv"] + e["vc"]),
+        params[:, P_R_VC] / (e["vc"] + chamber(2, True)),
+        params[:, P_R_VEN] / (e["sv"] + e["vc"]),
+        params[:, P_R_PA] / (e["pa"] + e["pvn"]),
+        params[:, P_R_PVN] / (e["pvn"] + chamber(0, True)),
+    )
+    return np.minimum.reduce(candidates)
+
+
+def cycle_values(observed: np.ndarray, params: np.ndarray) -> dict[str, np.ndarray]:
+    """The twelve outputs (units as in liver.yaml) from a final cycle's observables.
+
+    ``params`` are the rows the cycle ran with (the ventricles' onsets place end-diastole).
+    The final cycle starts at phase 0 of the beat.
+    """
+    period = params[:, P_PERIOD]
+    lv_onset = params[:, P_CHAMBER + 6 * 1 + 2] / period
+    rv_onset = params[:, P_CHAMBER + 6 * 3 + 2] / period
+    return {
+        "mean_arterial_pressure": co.cycle_mean(observed, O_P_AR),
+        "portal_pressure": co.cycle_mean(observed, O_P_PV),
+        "vena_cava_pressure": co.cycle_mean(observed, O_P_VC),
+        "cardiac_output": co.cardiac_output_l_min(observed, O_Q_ARTERIAL),
+        "hepatic_artery_flow": co.cycle_mean(observed, O_Q_HA) * co.ML_PER_S_TO_L_PER_MIN,
+        "portal_vein_flow": co.cycle_mean(observed, O_Q_DIG) * co.ML_PER_S_TO_L_PER_MIN,
+        "lv_ejection_fraction": co.ejection_fraction(observed, O_V_LV),
+        "mean_la_pressure": co.cycle_mean(observed, O_P_LA),
+        "peak_pa_pressure": co.cycle_max(observed, O_P_PA),
+        "ra_end_diastolic_volume": co.value_at_phase(observed, O_V_RA, rv_onset),
+        "rv_end_diastolic_volume": co.end_diastolic_volume(observed, O_V_RV),
+        "la_end_diastolic_volume": co.value_at_phase(observed, O_V_LA, lv_onset),
+    }
+
+
+def check_settings(settings: dict[str, Any]) -> None:
+    """Reject option values the model cannot run with, naming the option and the rule."""
+    resected_liver_resistance(np.ones(1), np.ones(1), np.ones(1), settings["resection"])
+    positive = [
+        *(f"compliances_ml_per_mmhg.{k}" for k in settings["compliances_ml_per_mmhg"]),
+        *(f"resistances_mmhg_s_per_ml.{k}" for k in settings["resistances_mmhg_s_per_ml"]),
+        "valves.r_min", "valves.r_max", "valves.steepness_per_mmhg", "solver.batch_size",
+        "solver.max_steps_per_cycle",
+        *(f"chambers.{c}.{k}" for c in CHAMBERS for k in ("t_contraction", "t_relaxation")),
+    ]
+    for key in positive:
+        section, *rest = key.split(".")
+        value = settings[section]
+        for part in rest:
+            value = value[part]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+            raise ValueError(f"liver option {key} must be a positive number, got {value!r}")
+    for chamber in CHAMBERS:
+        timing = settings["chambers"][chamber]
+        if timing["t_contraction"] + timing["t_relaxation"] > 1.0 or not (
+            0.0 <= timing["onset"] < 1.0
+        ):
+            raise ValueError(
+                f"liver option chambers.{chamber}: onset must lie in [0, 1) and "
+                "t_contraction + t_relaxation must not exceed 1 (fractions of the period)"
+            )
+    if not settings["valves"]["r_min"] < settings["valves"]["r_max"]:
+        raise ValueError("liver option valves: r_min must be below r_max")
+
+
+def periodic_options(settings: dict[str, Any]) -> PeriodicOptions:
+    """Solver settings from the ``solver`` option (``batch_size`` is the model's own)."""
+    s = settings["solver"]
+    return PeriodicOptions(
+        max_cycles=int(s["max_cycles"]), tolerance=float(s["tolerance"]),
+        samples_per_cycle=int(s["samples_per_cycle"]), steps_per_cycle=int(s["steps_per_cycle"]),
+        acceleration_window=int(s["acceleration_window"]),
+        warmup_cycles=int(s["warmup_cycles"]),
+    )
+
+
+class LiverModel(Model):
+    """Model 1: portal pressure after partial hepatectomy; see the module docstring."""
+
+    name: ClassVar[str] = "liver"
+
+    def __init__(self, space, variant: str | None = None) -> None:
+        super().__init__(space, variant)
+        self.settings = merged_options(self.options)
+        check_settings(self.settings)
+        self.solver_options = periodic_options(self.settings)
+        self.batch_size = int(self.settings["solver"]["batch_size"])
+
+    def steps_per_cycle(self, params: np.ndarray) -> np.ndarray:
+        """RK4 steps per beat of each parameter row: the option, more for stiff samples."""
+        return steps_for_time_constant(
+            params[:, P_PERIOD], fastest_time_constant(params), self.solver_options,
+            max_steps=int(self.settings["solver"]["max_steps_per_cycle"]),
+        )
+
+    def preoperative(self, values: dict[str, np.ndarray]) -> tuple[PeriodicSolution, np.ndarray]:
+        """Calibrated pre-operative periodic solution and its parameter rows (valid samples)."""
+        r_veins = self.settings["resistances_mmhg_s_per_ml"]["systemic_veins"]
+        res = target_resistances(values, r_veins)
+        params = build_parameters(values, self.settings, res["liver"], res)
+        y0 = initial_state(values, params)
+        solution = solve_periodic(
+            liver_rhs, liver_observe, N_OBSERVED, y0, params, params[:, P_PERIOD],
+            self.solver_options, calibration_for(values, params, self.settings),
+            self.steps_per_cycle(params),
+        )
+        return solution, params
+
+    def postoperative(self, values: dict[str, np.ndarray], pre: PeriodicSolution,
+                      pre_params: np.ndarray) -> tuple[PeriodicSolution, np.ndarray]:
+        """Periodic solution after resection, from the pre-operative state, same volume."""
+        params = pre_params.copy()
+        set_liver_resistance(params, resected_liver_resistance(
+            pre_params[:, P_R_LIVER], values["left_liver_volume"], values["right_liver_volume"],
+            self.settings["resection"],
+        ))
+        solution = solve_periodic(
+            liver_rhs, liver_observe, N_OBSERVED, pre.state, params, params[:, P_PERIOD],
+            self.solver_options, steps_per_cycle=self.steps_per_cycle(params),
+        )
+        return solution, params
+
+    def _simulate(self, values: dict[str, np.ndarray]) -> SimulationResult:
+        n = len(values["heart_rate"])
+        status, reason = ok_status(n)
+        outputs = {name: np.full(n, np.nan) for name in OUTPUT_NAMES}
+        extras = {f"pre_{name}": np.full(n, np.nan) for name in OUTPUT_NAMES}
+        for name in EXTRA_NAMES:
+            extras[name] = np.full(n, np.nan)
+        r_veins = self.settings["resistances_mmhg_s_per_ml"]["systemic_veins"]
+        broken = constraint_reasons(values, r_veins)
+        for i in np.flatnonzero(broken != ""):
+            status[i] = CONSTRAINT_VIOLATED
+            reason[i] = str(broken[i])
+        valid = np.flatnonzero(broken == "")
+        for start in range(0, valid.size, self.batch_size):
+            idx = valid[start:start + self.batch_size]
+            self._run_batch({k: v[idx] for k, v in values.items()}, idx, status, reason,
+                            outputs, extras)
+        return SimulationResult(outputs=outputs, status=status, reason=reason, extras=extras)
+
+    def _run_batch(self, values, idx, status, reason, outputs, extras) -> None:
+        """Simulate one batch of valid samples ``idx``; fill the result arrays in place."""
+        pre, pre_params = self.preoperative(values)
+        pre_values = cycle_values(pre.observed, pre_params)
+        co_target = values["target_cardiac_output"]
+        cal_tol = float(self.settings["calibration"]["tolerance"])
+        for j, i in enumerate(idx):
+            if not pre.finite[j]:
+                status[i], reason[i] = NON_FINITE, "pre-operative simulation became non-finite"
+            elif not pre.converged[j]:
+                got = pre_values["cardiac_output"][j]
+                if pre.last_change[j] < self.solver_options.tolerance and not (
+                    abs(got / co_target[j] - 1.0) <= cal_tol
+                ):
+                    status[i] = CALIBRATION_FAILED
+                    reason[i] = (
+                        f"blood volume calibration missed the target CO {co_target[j]:.4g} "
+                        f"L/min: got {got:.4g} L/min after {pre.cycles[j]} cycles"
+                    )
+                else:
+                    status[i] = NOT_CONVERGED
+                    reason[i] = (
+                        f"pre-operative periodic state not reached in {pre.cycles[j]} cycles "
+                        f"(residual {pre.residual[j]:.3g})"
+                    )
+        good = np.flatnonzero(pre.converged & pre.finite)
+        for name in OUTPUT_NAMES:
+            extras[f"pre_{name}"][idx[good]] = pre_values[name][good]
+        extras["stressed_blood_volume_ml"][idx] = stressed_volume(pre.state, pre_params)
+        extras["pre_cycles"][idx] = pre.cycles
+        extras["pre_liver_resistance_mmhg_s_per_ml"][idx] = pre_params[:, P_R_LIVER]
+        if good.size == 0:
+            return
+        sub = {k: v[good] for k, v in values.items()}
+        pre_sub = PeriodicSolution(pre.state[good], pre.observed[good], pre.cycles[good],
+                                   pre.converged[good], pre.finite[good])
+        post, post_params = self.postoperative(sub, pre_sub, pre_params[good])
+        post_values = cycle_values(post.observed, post_params)
+        for j, i in enumerate(idx[good]):
+            if not post.finite[j]:
+                status[i], reason[i] = NON_FINITE, "post-operative simulation became non-finite"
+            elif not post.converged[j]:
+                status[i] = NOT_CONVERGED
+                reason[i] = (
+                    f"post-operative periodic state not reached in {post.cycles[j]} cycles "
+                    f"(residual {post.residual[j]:.3g})"
+                )
+        for name in OUTPUT_NAMES:
+            outputs[name][idx[good]] = post_values[name]
+        extras["post_cycles"][idx[good]] = post.cycles
+        extras["post_liver_resistance_mmhg_s_per_ml"][idx[good]] = post_params[:, P_R_LIVER]

@@ -1,0 +1,636 @@
+"""Batched periodic-steady-state solver shared by the closed-loop 0D models.
+
+What it does
+------------
+:func:`solve_periodic` integrates a batch of samples of one model, cycle by cycle, until
+each sample reaches its periodic steady state (or a cycle cap), and returns for each the
+state at the start of its final cycle, its observables on a uniform grid over that cycle,
+and its status (cycles used, converged, finite). Samples are independent: each runs its
+own loop in compiled code (``numba`` ``prange`` over samples) and stops as soon as it has
+converged, so a fast sample costs no work while a slow one finishes. A sample's results
+depend on nothing but its own inputs: not on the batch, its position, or the thread count.
+
+How a model plugs in
+--------------------
+A model provides two ``numba`` functions for ONE sample, compiled with
+:data:`MODEL_FUNCTION_SIGNATURE` (decorate them with :func:`model_function`)::
+
+    @model_function
+    def rhs(t, y, p, dydt):      # t: time (s) from the start of the solve
+        ...                      # y: float64[n_states], p: float64[n_params] (one row)
+                                 # fill dydt: float64[n_states]
+    @model_function
+    def observe(t, y, p, out):   # fill out: float64[n_observed] (pressures, flows, ...)
+        ...
+
+and calls ``solve_periodic(rhs, observe, n_observed, y0, params, period, options)`` with
+``y0`` (B, n_states), ``params`` (B, n_params) and ``period`` (B,) in s. The solve starts
+at t = 0 at phase 0 of the beat; cycle n covers [n·T, (n+1)·T). The model computes its
+cardiac phase from ``t`` and its own period, stored in ``p`` (``t % T``). The row ``p`` is
+the sample's parameter row, as given. States should be volumes (mL) of chambers and
+compliant vessels (so that the sum of volumes, the blood volume, is conserved by
+construction: every flow leaves one compartment and enters another) plus any other states
+(inertance flows, contractile lengths). :mod:`metacirc.models.cycle_outputs` turns the
+observables of the final cycle into means, extremes, stroke volumes and so on.
+
+Why this method
+---------------
+- Integrator: classical fixed-step RK4, ``steps_per_cycle`` steps per beat (per sample if
+  the model asks: :func:`steps_for_time_constant`). The models' right-hand sides are cheap
+  and only mildly stiff: the stiffest time constant is the open aortic valve between the
+  contracting ventricle and the arteries, R_min·C ≈ 1.6–2.5 ms, and RK4 is stable for
+  steps up to 2.8 time constants; a model keeps h ≤ 2τ per sample (the liver model needs
+  200 steps per beat for most samples, 400 for the stiffest). Smooth valves keep the
+  solution smooth enough for fourth order. A fixed step gives every sample the same short
+  sequence of operations (bit-reproducible, no step-size control, no rejected steps), lands
+  exactly on the output grid (no dense output), and is checked against scipy's Radau at
+  rtol 1e-9 in the tests (outputs agree to a few 1e-4, the periodic tolerance). An adaptive
+  explicit method would be held to the same stability bound for most of the beat; an
+  implicit one would need Jacobians and linear solves per step for little gain at ten
+  states.
+- Slow modes: a compartment with a large compliance behind a large resistance (the portal
+  vein, C = 15 mL/mmHg, behind a resected liver) relaxes over tens of seconds, i.e. tens
+  of beats. A cycle-to-cycle test alone then passes far from the periodic state (a change
+  of 1e-3 per beat with a contraction ratio of 0.99 per beat leaves 10 % to go). The solver
+  therefore treats the beat-to-beat map F: x_n → x_{n+1} (the state one beat later) as a
+  fixed-point problem and accelerates it by Anderson acceleration (type II, memory
+  ``acceleration_window``; for a linear map it is equivalent to GMRES on x = F(x)): from the
+  last residuals r_j = F(x_j) − x_j it takes weights α (Σα = 1) minimising |Σα_j r_j| and
+  steps to Σα_j F(x_j). In effect it builds a secant model of the cycle map and takes a
+  quasi-Newton step, so slow modes are resolved in a few beats instead of tens. The weights
+  sum to one, so the step keeps the blood volume exactly: every F(x_j) has the volume of
+  x_j. The first ``warmup_cycles`` beats are plain iterations (fast transients from the
+  initial state die out); the memory restarts when the residual jumps up (strong
+  nonlinearity) or the weights amplify by more than ``max_amplification``.
+- Convergence: a sample is converged when (i) its last beat changed every state by less
+  than ``tolerance`` relative to its scale, and (ii) the accelerated step from that beat's
+  initial state, which estimates the distance still to go to the fixed point, slow modes
+  included, is below ``tolerance`` as well. The scale of a state is the larger of its
+  magnitude and its range over the beat (states that pass through zero are judged by
+  their swing), floored at ``state_floor``. The returned cycle is that last beat.
+- Calibration (optional, :class:`MeanCalibration`): a model may ask that the cycle mean m
+  of one observable reach a target g by adding volume along a given direction d (liver
+  model: stressed blood volume so that the cardiac output meets its target). The solver
+  then accelerates the augmented map G(x) = F(x) + ((g − m(x))/s)·d, s a first guess of
+  dm/dV: a fixed point of G is a periodic state (the volume entries of d sum to one and F
+  keeps volume, so a fixed point has zero volume step) with m = g; Anderson's secant
+  model corrects a rough s. Convergence also asks |m − g| ≤ tolerance·|g| on the final
+  beat itself, a beat run at fixed volume. The volume added is reported.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numba import types
+
+#: Signature of a model's ``rhs(t, y, p, dydt)`` and ``observe(t, y, p, out)``.
+MODEL_FUNCTION_SIGNATURE = types.void(
+    types.float64, types.float64[::1], types.float64[::1], types.float64[::1]
+)
+
+_MODEL_FUNCTION_TYPE = types.FunctionType(MODEL_FUNCTION_SIGNATURE)
+
+
+def model_function(function):
+    """Compile ``function(t, y, p, out)`` for the solver (``numba.njit``, cached).
+
+    Use it as a decorator on a model's ``rhs`` and ``observe``. The fixed signature lets the
+    solver's compiled kernel take them as arguments and still be cached on disk.
+    """
+    return numba.njit(MODEL_FUNCTION_SIGNATURE, cache=True)(function)
+
+
+@dataclass(frozen=True)
+class PeriodicOptions:
+    """Settings of :func:`solve_periodic`.
+
+    ``tolerance`` is relative to each state's scale (see the module docstring);
+    ``steps_per_cycle`` RK4 steps per beat must be a multiple of ``samples_per_cycle``;
+    ``acceleration_window`` is the Anderson memory, in beats (0 switches acceleration off:
+    plain beat-to-beat iteration, converged on the last change alone); the first
+    ``warmup_cycles`` beats are plain iterations; a step whose affine weights sum in
+    magnitude to more than ``max_amplification`` is refused and the memory restarted.
+    """
+
+    max_cycles: int = 60
+    tolerance: float = 1e-3
+    samples_per_cycle: int = 200
+    steps_per_cycle: int = 800
+    acceleration_window: int = 5
+    warmup_cycles: int = 2
+    state_floor: float = 1e-6
+    max_amplification: float = 1e4
+
+    def __post_init__(self) -> None:
+        if self.max_cycles < 1:
+            raise ValueError(f"PeriodicOptions.max_cycles must be >= 1, got {self.max_cycles}")
+        if not self.tolerance > 0:
+            raise ValueError(f"PeriodicOptions.tolerance must be > 0, got {self.tolerance}")
+        if self.samples_per_cycle < 2:
+            raise ValueError(
+                f"PeriodicOptions.samples_per_cycle must be >= 2, got {self.samples_per_cycle}"
+            )
+        if self.steps_per_cycle < 1 or self.steps_per_cycle % self.samples_per_cycle:
+            raise ValueError(
+                f"PeriodicOptions.steps_per_cycle ({self.steps_per_cycle}) must be a positive "
+                f"multiple of samples_per_cycle ({self.samples_per_cycle})"
+            )
+        if self.acceleration_window < 0:
+            raise ValueError(
+                "PeriodicOptions.acceleration_window must be >= 0 (0: no acceleration), "
+                f"got {self.acceleration_window}"
+            )
+        if self.warmup_cycles < 0:
+            raise ValueError(
+                f"PeriodicOptions.warmup_cycles must be >= 0, got {self.warmup_cycles}"
+            )
+
+
+@dataclass(frozen=True)
+class MeanCalibration:
+    """Reach a target cycle mean of one observable by adding volume (see module docstring).
+
+    ``channel``: index of the observable; ``target`` (B,): its target cycle mean, in its
+    unit; ``direction`` (B, n_states): the state change per mL added (its volume entries
+    must sum to 1; for instance each compartment's compliance over the total, so that
+    pressures rise evenly); ``slope`` (B,): first guess of d(cycle mean)/d(added volume), in
+    the observable's unit per mL (its sign must be right; within a factor of two or so is
+    enough); ``tolerance``: relative accuracy required of the final cycle mean;
+    ``max_step_ml``: the largest volume step of one beat, mL.
+    """
+
+    channel: int
+    target: np.ndarray
+    direction: np.ndarray
+    slope: np.ndarray
+    tolerance: float = 1e-4
+    max_step_ml: float = math.inf
+
+
+@dataclass
+class PeriodicSolution:
+    """Result of :func:`solve_periodic` for a batch of B samples.
+
+    ``state`` (B, n_states): state at the start of the final cycle; ``observed``
+    (B, samples_per_cycle + 1, n_observed): observables at t0 + k·T/samples_per_cycle,
+    k = 0..samples_per_cycle, over the final cycle; ``cycles`` (B,): beats integrated;
+    ``converged`` (B,): periodic state (and calibration, if asked) reached; ``finite`` (B,):
+    no non-finite value met; ``residual`` (B,): the larger of the two convergence measures
+    (last change, accelerated step) on the final cycle, relative; ``calibrated`` (B,): the
+    calibration target was met on the final cycle (True when no calibration was asked);
+    ``added_volume_ml`` (B,): volume added by the calibration, mL; ``start_time_s`` (B,):
+    time of the start of the final cycle, s; ``last_change`` (B,): the final cycle's
+    largest relative state change alone (small with ``calibrated`` False: a periodic state
+    that misses the calibration target).
+    """
+
+    state: np.ndarray
+    observed: np.ndarray
+    cycles: np.ndarray
+    converged: np.ndarray
+    finite: np.ndarray
+    residual: np.ndarray | None = None
+    calibrated: np.ndarray | None = None
+    added_volume_ml: np.ndarray | None = None
+    start_time_s: np.ndarray | None = None
+    last_change: np.ndarray | None = None
+
+
+@numba.njit(cache=True)
+def _integrate_cycle(rhs, observe, y, p, t0, h, n_steps, obs_every, obs, lo, hi, k1, k2, k3, k4,
+                     tmp):
+    """RK4 over one beat from time ``t0`` in ``n_steps`` steps of ``h``; ``y`` in place.
+
+    Observables go to ``obs[k]`` every ``obs_every`` steps (k = 0..n_steps/obs_every);
+    ``lo``/``hi`` receive each state's range over those sample points.
+    """
+    n = y.shape[0]
+    for i in range(n):
+        lo[i] = y[i]
+        hi[i] = y[i]
+    observe(t0, y, p, obs[0])
+    half = 0.5 * h
+    sixth = h / 6.0
+    for step in range(n_steps):
+        t = t0 + step * h
+        rhs(t, y, p, k1)
+        for i in range(n):
+            tmp[i] = y[i] + half * k1[i]
+        rhs(t + half, tmp, p, k2)
+        for i in range(n):
+            tmp[i] = y[i] + half * k2[i]
+        rhs(t + half, tmp, p, k3)
+        for i in range(n):
+            tmp[i] = y[i] + h * k3[i]
+        rhs(t + h, tmp, p, k4)
+        for i in range(n):
+            y[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        if (step + 1) % obs_every == 0:
+            observe(t0 + (step + 1) * h, y, p, obs[(step + 1) // obs_every])
+            for i in range(n):
+                if y[i] < lo[i]:
+                    lo[i] = y[i]
+                if y[i] > hi[i]:
+                    hi[i] = y[i]
+
+
+@numba.njit(cache=True)
+def _all_finite(a):
+    for v in a.ravel():
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _cycle_mean(obs, channel):
+    """Trapezoid mean over the beat of observable ``channel`` on the sample grid."""
+    s = obs.shape[0] - 1
+    total = 0.5 * (obs[0, channel] + obs[s, channel])
+    for k in range(1, s):
+        total += obs[k, channel]
+    return total / s
+
+
+@numba.njit(cache=True)
+def _anderson_step(res_mem, val_mem, add_mem, count, scale, out, max_amplification):
+    """Anderson (type II) step from the last ``count`` residuals r_j and map values G_j.
+
+    With D_j = (r_{j+1} − r_j)/scale, solves min |r_last/scale − Σ γ_j D_j| by modified
+    Gram–Schmidt (dropping nearly dependent columns) and writes
+    x = G_last − Σ γ_j (G_{j+1} − G_j) to ``out``. Returns (ok, added volume of ``out``).
+    ``ok`` is False when the weights are not finite or their magnitudes, written as the
+    equivalent affine weights α (Σα = 1, x = Σ α_j G_j), sum to more than
+    ``max_amplification``.
+    """
+    n = res_mem.shape[1]
+    q = count - 1
+    last = count - 1
+    basis = np.zeros((q, n))
+    upper = np.zeros((q, q))
+    keep = np.zeros(q, dtype=np.bool_)
+    for j in range(q):
+        original = 0.0
+        for i in range(n):
+            v = (res_mem[j + 1, i] - res_mem[j, i]) / scale[i]
+            basis[j, i] = v
+            original += v * v
+        original = math.sqrt(original)
+        for k in range(j):
+            if keep[k]:
+                dot = 0.0
+                for i in range(n):
+                    dot += basis[k, i] * basis[j, i]
+                upper[k, j] = dot
+                for i in range(n):
+                    basis[j, i] -= dot * basis[k, i]
+        norm = 0.0
+        for i in range(n):
+            norm += basis[j, i] * basis[j, i]
+        norm = math.sqrt(norm)
+        if original > 0.0 and norm > 1e-8 * original:
+            keep[j] = True
+            upper[j, j] = norm
+            for i in range(n):
+                basis[j, i] /= norm
+    rhs = np.zeros(q)
+    for j in range(q):
+        if keep[j]:
+            dot = 0.0
+            for i in range(n):
+                dot += basis[j, i] * res_mem[last, i] / scale[i]
+            rhs[j] = dot
+    gamma = np.zeros(q)
+    for j in range(q - 1, -1, -1):
+        if keep[j]:
+            acc = rhs[j]
+            for k in range(j + 1, q):
+                if keep[k]:
+                    acc -= upper[j, k] * gamma[k]
+            gamma[j] = acc / upper[j, j]
+    amplification = abs(1.0 - gamma[q - 1]) + abs(gamma[0]) if q > 0 else 1.0
+    for j in range(1, q):
+        amplification += abs(gamma[j] - gamma[j - 1])
+    if not (amplification <= max_amplification):
+        return False, 0.0
+    for i in range(n):
+        acc = val_mem[last, i]
+        for j in range(q):
+            acc -= gamma[j] * (val_mem[j + 1, i] - val_mem[j, i])
+        out[i] = acc
+    added = add_mem[last]
+    for j in range(q):
+        added -= gamma[j] * (add_mem[j + 1] - add_mem[j])
+    return _all_finite(out) and math.isfinite(added), added
+
+
+@numba.njit(cache=True)
+def _solve_one(rhs, observe, y, p, period, n_steps, obs_every, max_cycles, tol, memory, warmup,
+               floor, max_amplification, cal_channel, cal_target, cal_direction, cal_slope,
+               cal_tol, cal_max_step, obs, start_state):
+    """Periodic solve of one sample. ``y`` holds the initial state and is overwritten.
+
+    Returns (cycles, converged, finite, residual, calibrated, added_volume, start_time,
+    last_change); the final cycle's observables are in ``obs`` and its initial state in
+    ``start_state``.
+    """
+    n = y.shape[0]
+    h = period / n_steps
+    depth = max(memory, 1) + 1
+    res_mem = np.empty((depth, n))
+    val_mem = np.empty((depth, n))
+    add_mem = np.empty(depth)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    lo = np.empty(n)
+    hi = np.empty(n)
+    scale = np.empty(n)
+    mapped = np.empty(n)
+    proposal = np.empty(n)
+    calibrating = cal_channel >= 0
+    added = 0.0
+    count = 0
+    previous_norm = math.inf
+    cycles = 0
+    converged = False
+    finite = True
+    calibrated = not calibrating
+    residual = math.inf
+    start_time = 0.0
+    change = math.inf
+
+    while cycles < max_cycles:
+        for i in range(n):
+            start_state[i] = y[i]
+        start_time = cycles * period
+        _integrate_cycle(rhs, observe, y, p, start_time, h, n_steps, obs_every, obs, lo, hi,
+                         k1, k2, k3, k4, tmp)
+        cycles += 1
+        if not (_all_finite(y) and _all_finite(obs)):
+            finite = False
+            break
+        # y now holds F(x): the state one beat after x = start_state.
+        change = 0.0
+        for i in range(n):
+            s = max(abs(y[i]), hi[i] - lo[i], floor)
+            scale[i] = s
+            change = max(change, abs(y[i] - start_state[i]) / s)
+        # The map G(x) = F(x) + ΔA(x)·direction, ΔA the calibration's volume step.
+        step_volume = 0.0
+        mean_ok = True
+        if calibrating:
+            mean = _cycle_mean(obs, cal_channel)
+            mean_ok = abs(mean - cal_target) <= cal_tol * abs(cal_target)
+            if cycles > warmup:
+                step_volume = (cal_target - mean) / cal_slope
+                step_volume = min(max(step_volume, -cal_max_step), cal_max_step)
+        norm_sq = 0.0
+        for i in range(n):
+            mapped[i] = y[i] + step_volume * cal_direction[i] if calibrating else y[i]
+            r = (mapped[i] - start_state[i]) / scale[i]
+            norm_sq += r * r
+        norm = math.sqrt(norm_sq)
+        # Memory of (residual, G value, added volume); restart it on divergence.
+        if cycles <= warmup or norm > 4.0 * previous_norm:
+            count = 0
+        previous_norm = norm
+        if count == depth:
+            for j in range(depth - 1):
+                for i in range(n):
+                    res_mem[j, i] = res_mem[j + 1, i]
+                    val_mem[j, i] = val_mem[j + 1, i]
+                add_mem[j] = add_mem[j + 1]
+            count -= 1
+        for i in range(n):
+            res_mem[count, i] = mapped[i] - start_state[i]
+            val_mem[count, i] = mapped[i]
+        add_mem[count] = added + step_volume
+        count += 1
+        accelerated = False
+        next_added = added + step_volume
+        if memory >= 1 and count >= 2 and cycles > warmup:
+            accelerated, next_added = _anderson_step(res_mem, val_mem, add_mem, count, scale,
+                                                     proposal, max_amplification)
+            if not accelerated:
+                # Keep only the newest pair and take a plain step.
+                for i in range(n):
+                    res_mem[0, i] = res_mem[count - 1, i]
+                    val_mem[0, i] = val_mem[count - 1, i]
+                add_mem[0] = add_mem[count - 1]
+                count = 1
+                next_added = added + step_volume
+        if not accelerated:
+            for i in range(n):
+                proposal[i] = mapped[i]
+        # Converged: the beat changed no state by more than tol, the accelerated step (an
+        # estimate of the distance to the fixed point, slow modes included) is below tol,
+        # and the calibration target is met on this very beat.
+        step = 0.0
+        for i in range(n):
+            step = max(step, abs(proposal[i] - start_state[i]) / scale[i])
+        residual = max(change, step)
+        if (accelerated or memory == 0) and residual < tol and mean_ok:
+            converged = True
+            calibrated = True
+            break
+        if calibrating:
+            calibrated = mean_ok
+        for i in range(n):
+            y[i] = proposal[i]
+        added = next_added
+    return cycles, converged, finite, residual, calibrated, added, start_time, change
+
+
+_KERNEL_SIGNATURE = types.void(
+    _MODEL_FUNCTION_TYPE,  # rhs
+    _MODEL_FUNCTION_TYPE,  # observe
+    types.float64[:, ::1],  # y0 (B, n_states)
+    types.float64[:, ::1],  # params (B, n_params)
+    types.float64[::1],  # period (B,)
+    types.int64[::1],  # steps per cycle (B,)
+    types.int64,  # samples per cycle
+    types.int64,  # max cycles
+    types.float64,  # tolerance
+    types.int64,  # acceleration window
+    types.int64,  # warm-up cycles
+    types.float64,  # state floor
+    types.float64,  # max amplification
+    types.int64,  # calibration channel (-1: none)
+    types.float64[::1],  # calibration target (B,)
+    types.float64[:, ::1],  # calibration direction (B, n_states)
+    types.float64[::1],  # calibration slope (B,)
+    types.float64,  # calibration tolerance
+    types.float64,  # calibration max step
+    types.float64[:, ::1],  # out: state (B, n_states)
+    types.float64[:, :, ::1],  # out: observed (B, S+1, n_observed)
+    types.int64[::1],  # out: cycles
+    types.boolean[::1],  # out: converged
+    types.boolean[::1],  # out: finite
+    types.float64[::1],  # out: residual
+    types.boolean[::1],  # out: calibrated
+    types.float64[::1],  # out: added volume
+    types.float64[::1],  # out: start time of the final cycle
+    types.float64[::1],  # out: last change
+)
+
+
+@numba.njit(_KERNEL_SIGNATURE, cache=True, parallel=True)
+def _solve_batch(rhs, observe, y0, params, period, n_steps, n_samples_grid, max_cycles, tol,
+                 window,
+                 warmup, floor, max_amplification, cal_channel, cal_target, cal_direction,
+                 cal_slope, cal_tol, cal_max_step, state, observed, cycles, converged, finite,
+                 residual, calibrated, added, start_time, last_change):
+    n_samples = y0.shape[0]
+    for b in numba.prange(n_samples):
+        y = y0[b].copy()
+        p = params[b].copy()
+        target = cal_target[b] if cal_channel >= 0 else 0.0
+        slope = cal_slope[b] if cal_channel >= 0 else 0.0
+        direction = cal_direction[b] if cal_channel >= 0 else cal_direction[0]
+        result = _solve_one(rhs, observe, y, p, period[b], n_steps[b],
+                            n_steps[b] // n_samples_grid, max_cycles, tol,
+                            window, warmup, floor, max_amplification, cal_channel, target,
+                            direction, slope, cal_tol, cal_max_step, observed[b], state[b])
+        cycles[b] = result[0]
+        converged[b] = result[1]
+        finite[b] = result[2]
+        residual[b] = result[3]
+        calibrated[b] = result[4]
+        added[b] = result[5]
+        start_time[b] = result[6]
+        last_change[b] = result[7]
+
+
+def steps_for_time_constant(
+    period_s: np.ndarray, time_constant_s: np.ndarray, options: PeriodicOptions,
+    step_per_time_constant: float = 2.0, max_steps: int = 100_000,
+) -> np.ndarray:
+    """RK4 steps per beat (B,) so that each step is at most ``step_per_time_constant`` τ.
+
+    ``time_constant_s`` (B,) is the fastest time constant (s) of each sample. A sample gets
+    at least ``options.steps_per_cycle`` steps, more where T/steps would exceed
+    ``step_per_time_constant``·τ, rounded up to a multiple of ``options.samples_per_cycle``
+    and capped at ``max_steps`` (a sample stiffer than that may turn non-finite and is then
+    reported so). RK4 is stable up to h ≈ 2.8 τ on a real decay; the default keeps h ≤ 2 τ.
+    """
+    s = options.samples_per_cycle
+    with np.errstate(divide="ignore", invalid="ignore"):
+        needed = np.asarray(period_s, dtype=float) / (
+            step_per_time_constant * np.asarray(time_constant_s, dtype=float))
+    needed = np.where(np.isfinite(needed), needed, float(max_steps))
+    steps = np.ceil(np.minimum(needed, float(max_steps)) / s).astype(np.int64) * s
+    return np.maximum(steps, options.steps_per_cycle)
+
+
+def _compile(function) -> None:
+    """Make sure a model function has the solver's signature compiled."""
+    if not isinstance(function, numba.core.registry.CPUDispatcher):
+        raise TypeError(
+            f"solve_periodic: {function!r} is not a numba function; decorate it with "
+            "metacirc.models.solver.model_function"
+        )
+    if tuple(MODEL_FUNCTION_SIGNATURE.args) not in [tuple(s) for s in function.signatures]:
+        function.compile(MODEL_FUNCTION_SIGNATURE)
+
+
+def solve_periodic(
+    rhs,
+    observe,
+    n_observed: int,
+    y0: np.ndarray,
+    params: np.ndarray,
+    period: np.ndarray,
+    options: PeriodicOptions = PeriodicOptions(),
+    calibration: MeanCalibration | None = None,
+    steps_per_cycle: np.ndarray | None = None,
+) -> PeriodicSolution:
+    """Integrate every sample to its periodic steady state; see the module docstring.
+
+    ``rhs``/``observe``: the model's functions (:func:`model_function`); ``n_observed``:
+    length of ``observe``'s output; ``y0`` (B, n_states) initial states; ``params``
+    (B, n_params) parameter rows passed to the model functions; ``period`` (B,) heart
+    periods, s; ``calibration``: optional volume calibration (:class:`MeanCalibration`);
+    ``steps_per_cycle``: optional (B,) RK4 steps per beat for each sample (each a positive
+    multiple of ``options.samples_per_cycle``), for a model that knows some samples are
+    stiffer than the rest (see :func:`steps_for_time_constant`); default
+    ``options.steps_per_cycle`` for all.
+    Never raises for a sample: a failing one is reported in ``converged``/``finite``.
+    """
+    y0 = np.ascontiguousarray(y0, dtype=np.float64)
+    params = np.ascontiguousarray(params, dtype=np.float64)
+    period = np.ascontiguousarray(period, dtype=np.float64)
+    if y0.ndim != 2 or params.ndim != 2 or period.ndim != 1:
+        raise ValueError(
+            "solve_periodic: y0 must be (B, n_states), params (B, n_params), period (B,); "
+            f"got shapes {y0.shape}, {params.shape}, {period.shape}"
+        )
+    n_samples, n_states = y0.shape
+    if params.shape[0] != n_samples or period.shape[0] != n_samples:
+        raise ValueError(
+            f"solve_periodic: batch sizes differ: y0 {n_samples}, params {params.shape[0]}, "
+            f"period {period.shape[0]}"
+        )
+    if not np.all(period > 0):
+        raise ValueError("solve_periodic: every period must be > 0 s")
+    if n_observed < 1:
+        raise ValueError(f"solve_periodic: n_observed must be >= 1, got {n_observed}")
+    _compile(rhs)
+    _compile(observe)
+    s = options.samples_per_cycle
+    if calibration is None:
+        channel = -1
+        target = np.zeros(1)
+        direction = np.zeros((1, n_states))
+        slope = np.zeros(1)
+        cal_tol = 0.0
+        max_step = 0.0
+    else:
+        channel = int(calibration.channel)
+        if not 0 <= channel < n_observed:
+            raise ValueError(
+                f"MeanCalibration.channel {channel} outside 0..{n_observed - 1}"
+            )
+        target = np.ascontiguousarray(calibration.target, dtype=np.float64).reshape(n_samples)
+        direction = np.ascontiguousarray(calibration.direction, dtype=np.float64).reshape(
+            n_samples, n_states
+        )
+        slope = np.ascontiguousarray(calibration.slope, dtype=np.float64).reshape(n_samples)
+        if np.any(slope == 0) or not np.all(np.isfinite(slope)):
+            raise ValueError("MeanCalibration.slope must be finite and non-zero")
+        cal_tol = float(calibration.tolerance)
+        max_step = float(calibration.max_step_ml)
+    if steps_per_cycle is None:
+        steps = np.full(n_samples, options.steps_per_cycle, dtype=np.int64)
+    else:
+        steps = np.ascontiguousarray(steps_per_cycle, dtype=np.int64).reshape(n_samples)
+        if np.any(steps < 1) or np.any(steps % s):
+            raise ValueError(
+                f"solve_periodic: steps_per_cycle must be positive multiples of "
+                f"samples_per_cycle ({s})"
+            )
+    state = np.empty((n_samples, n_states))
+    observed = np.empty((n_samples, s + 1, n_observed))
+    cycles = np.zeros(n_samples, dtype=np.int64)
+    converged = np.zeros(n_samples, dtype=np.bool_)
+    finite = np.zeros(n_samples, dtype=np.bool_)
+    residual = np.empty(n_samples)
+    calibrated = np.zeros(n_samples, dtype=np.bool_)
+    added = np.zeros(n_samples)
+    start_time = np.zeros(n_samples)
+    last_change = np.full(n_samples, np.inf)
+    if n_samples:
+        _solve_batch(rhs, observe, y0, params, period, steps, s, options.max_cycles,
+                     options.tolerance,
+                     options.acceleration_window, options.warmup_cycles, options.state_floor,
+                     options.max_amplification, channel, target, direction, slope, cal_tol,
+                     max_step, state, observed, cycles, converged, finite, residual,
+                     calibrated, added, start_time, last_change)
+    return PeriodicSolution(state, observed, cycles, converged, finite, residual, calibrated,
+                            added, start_time, last_change)
