@@ -47,8 +47,6 @@ VALID = {
 @pytest.mark.parametrize("model", sorted(REGISTRY))
 def test_shipped_parameter_spaces_load(model):
     path = MODEL_CONFIG_DIR / f"{model}.yaml"
-    if not path.exists():
-        pytest.skip(f"{path.name} not part of this checkout")
     space = load_parameter_space(path)
     assert space.name == model
     assert space.sampled_inputs

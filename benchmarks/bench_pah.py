@@ -1,0 +1,150 @@
+"""Benchmark: Model 2 (PAH, post-shunt) runs per second, batched solver against scipy.
+
+A run is one sample of the study design: parameter row, periodic state of the closed loop
+(four single-fibre chambers, per-sample step refinement where a sample is stiff), outputs.
+The design is a Saltelli design (SALib, second order, seeded) over the ten sampled inputs,
+as in the workflow; ``--base-samples`` N gives (2·10 + 2)·N runs. The kernels are loaded
+or compiled on a small batch first, then ``Model.simulate`` is timed on the whole design
+with all numba threads and on a quarter of it with one thread.
+
+Baselines, one sample at a time on the first ``--baseline`` runs, through the same numba
+right-hand side called from Python by ``scipy.integrate.solve_ivp``:
+- same beats: LSODA at rtol = atol = 1e-6 for as many beats as the batched solver needed
+  (the integrator's cost for the same work; without the solver's extrapolation a plain
+  iteration needs several times more beats);
+- reference: :func:`metacirc.models.pah.reference_solution` (LSODA, rtol 1e-8, beat by
+  beat to a 1e-7 periodic state), the reference of the accuracy tests.
+
+Run as ``python benchmarks/bench_pah.py [--base-samples 64] [--baseline 4]``. The load
+average is recorded before and after: other jobs on the same cores slow both sides, so
+numbers from a shared machine are noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+import pandas as pd
+from SALib.sample import sobol
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, str(Path(__file__).parent))
+from metacirc.models import load_model, pah
+from record import record
+
+#: Runs of the study's Saltelli design: (2d + 2)·N with d = 10, N = 1024.
+SALTELLI_RUNS = (2 * 10 + 2) * 1024
+
+
+def saltelli_design(model, base_samples: int, seed: int = 20240917) -> pd.DataFrame:
+    problem = model.space.salib_problem()
+    x = sobol.sample(problem, base_samples, calc_second_order=True, seed=seed)
+    return pd.DataFrame(x, columns=problem["names"])
+
+
+def timed_simulate(model, table: pd.DataFrame) -> tuple[pd.DataFrame, float]:
+    start = time.perf_counter()
+    result = model.simulate(table)
+    return result, time.perf_counter() - start
+
+
+def full_values(model, rows: pd.DataFrame) -> dict[str, np.ndarray]:
+    values = {p.name: np.full(len(rows), p.default) for p in model.inputs}
+    values.update({c: rows[c].to_numpy() for c in rows.columns})
+    return values
+
+
+def scipy_same_beats_s(params: np.ndarray, y0: np.ndarray, beats: np.ndarray) -> float:
+    """Seconds per run of LSODA (rtol = atol = 1e-6) doing each run's beats."""
+    start = time.perf_counter()
+    for p, y, n in zip(params, y0, beats, strict=True):
+        p = np.ascontiguousarray(p)
+
+        def f(t, state, p=p):
+            dydt = np.empty(pah.N_STATES)
+            pah.pah_rhs(t, np.ascontiguousarray(state), p, dydt)
+            return dydt
+
+        period = p[pah.PERIOD]
+        for k in range(int(n)):
+            y = solve_ivp(f, (k * period, (k + 1) * period), y, method="LSODA", rtol=1e-6,
+                          atol=1e-6).y[:, -1]
+    return (time.perf_counter() - start) / len(params)
+
+
+def scipy_reference_s(params: np.ndarray, y0: np.ndarray) -> tuple[float, float]:
+    """Seconds per run and mean beats of the periodic reference solution."""
+    start = time.perf_counter()
+    beats = [pah.reference_solution(p, y)[1] for p, y in zip(params, y0, strict=True)]
+    return (time.perf_counter() - start) / len(params), float(np.mean(beats))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--base-samples", type=int, default=64,
+                        help="Saltelli base samples N; (2d+2)N runs are timed")
+    parser.add_argument("--baseline", type=int, default=4, help="runs timed with scipy")
+    args = parser.parse_args()
+
+    load_before = os.getloadavg()[0]
+    model = load_model("pah")
+    table = saltelli_design(model, args.base_samples)
+    start = time.perf_counter()
+    model.simulate(table.iloc[:8])
+    warmup_s = time.perf_counter() - start
+
+    threads = numba.get_num_threads()
+    result, batched_s = timed_simulate(model, table)
+    numba.set_num_threads(1)
+    try:
+        part = table.iloc[: max(len(table) // 4, 1)]
+        _, single_s = timed_simulate(model, part)
+    finally:
+        numba.set_num_threads(threads)
+    runs_per_s = len(table) / batched_s
+    single_runs_per_s = len(part) / single_s
+
+    ok = result.index[result["status"] == "ok"][: args.baseline]
+    params, y0 = pah.prepare_batch(full_values(model, table.loc[ok]), "post", "main_pa")
+    same_beats_s = scipy_same_beats_s(params, y0, result.loc[ok, "cycles"].to_numpy())
+    reference_s, reference_beats = scipy_reference_s(params, y0)
+    record(
+        "bench_pah",
+        {
+            "base_samples": args.base_samples,
+            "runs": len(table),
+            "numba_threads": threads,
+            "warmup_compile_or_cache_load_s": round(warmup_s, 3),
+            "batched_wall_s": round(batched_s, 3),
+            "runs_per_s": round(runs_per_s, 1),
+            "runs_per_s_one_thread": round(single_runs_per_s, 1),
+            "target_runs_per_s": 75.0,
+            "projected_saltelli_1024_s": round(SALTELLI_RUNS / runs_per_s, 1),
+            "status_counts": result["status"].value_counts().to_dict(),
+            "steps_per_cycle_counts": {str(int(k)): int(v) for k, v in
+                                       result["steps_per_cycle"].value_counts().items()},
+            "mean_beats_per_run": round(float(result["cycles"].mean()), 2),
+            "max_beats_per_run": int(result["cycles"].max()),
+            "scipy_runs": len(ok),
+            "scipy_same_beats_s_per_run": round(same_beats_s, 4),
+            "scipy_reference_s_per_run": round(reference_s, 3),
+            "scipy_reference_mean_beats": round(reference_beats, 1),
+            "speedup_vs_scipy_same_beats": round(same_beats_s * runs_per_s, 1),
+            "speedup_vs_scipy_same_beats_one_thread": round(same_beats_s * single_runs_per_s,
+                                                            1),
+            "speedup_vs_scipy_reference": round(reference_s * runs_per_s, 1),
+            "scipy_same_beats_projected_saltelli_1024_s": round(SALTELLI_RUNS * same_beats_s, 1),
+            "load_average_before": round(load_before, 2),
+            "load_average_after": round(os.getloadavg()[0], 2),
+        },
+    )
+
+
+if __name__ == "__main__":
+    main()

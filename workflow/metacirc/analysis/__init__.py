@@ -1,0 +1,1 @@
+"""Analyses on models and metamodels: screening, sensitivity indices, inverse problems, UQ."""

@@ -1,0 +1,699 @@
+"""Model 2: pulmonary arterial hypertension and a Potts shunt (spec/models.md §4).
+
+Four single-fibre chambers (:mod:`metacirc.models.components.fibre`) drive a closed loop::
+
+    RA -tricuspid-> RV -pulmonary valve-> main PA (C)
+        main PA -Rp-> left PA bed (C) -Rd-> pulmonary veins (C)
+        main PA -Rp-> right PA bed (C) -Rd-> pulmonary veins
+    pulmonary veins -R-> LA -mitral-> LV -aortic valve-> ascending aorta (C)
+        ascending aorta -Rp-> upper-body bed (C) -Rd-> systemic veins (C)
+        ascending aorta -R_arch (aortic arch)-> descending aorta (C)
+        descending aorta -Rp-> lower-body bed (C) -Rd-> systemic veins
+    systemic veins -R-> RA
+    Potts shunt: main PA (option ``shunt_origin: main_pa``, default) or left PA bed
+        (``left_pa``) -> descending aorta, ΔP = R_sh·Q + K_sh·Q|Q|
+
+The shunt leaves the left PA at its inlet; in this lumped topology the left PA's inlet has
+the main-PA pressure (the left PA's own impedance is the proximal resistance Rp of its
+bed), hence the default ``main_pa``. With ``left_pa`` the shunt starts downstream of Rp and
+sees the lower bed pressure (less shunt flow, reversed at high r).
+
+The upper-body vessels branch from the ascending aorta, ahead of the arch resistance that
+leads to the descending aorta (where the shunt enters), so the shunt's desaturated flow
+reaches the lower body first, as after a real Potts shunt.
+
+Resistance split (spec §4): PVR is the left and right branches in parallel, the left one
+taking the share ``pa_left_flow_fraction`` of the flow; SVR likewise the upper and lower
+body (``upper_body_flow_fraction``). Within a branch of resistance R, Rp = R·r/(1 + r) and
+Rd = R/(1 + r) with r = Rp:Rd.
+
+Shunt: Poiseuille resistance R_sh = 8μl/(π(d/2)⁴) and convective loss K_sh = k·ρ/(2A²),
+A = πd²/4, both in CGS divided by 1333.22 (mmHg·s/mL and mmHg·s²/mL²). ``k_shunt`` is the
+dimensionless loss coefficient k. The paper labels its UQ value "k_shunt = 3.0
+mL²/(mmHg·s²)"; read literally that unit would make the shunt law ΔP = Q²/k, which at
+d = 10 mm and Q ≈ 25 mL/s gives a 200 mmHg gradient (no flow through a 1 cm shunt), and
+it has no diameter dependence. With k dimensionless, k = 3.0 and d = 7.6 mm give a mean
+gradient of about 2.4 mmHg, nearly equal PA and aortic pressures, Qp:Qs ≈ 0.83, LV output
+−8 % and RV output +11 % at the default parameters (Pant et al. 2022 report nearly equal
+pressures, Qp:Qs 0.72, −16 % and +18 %). The
+label is therefore taken as a misprint: k_shunt here is the dimensionless coefficient, and
+its range 0.5–3 and the paper's value 3.0 are used as they are.
+
+Variants (one definition, same states): ``post`` (default, shunt open) and ``pre``
+(pre-intervention: the shunt flow is zero whatever d_shunt and k_shunt are).
+
+States: 13 volumes (mL): the four cavities and nine compliant vessels (stressed volumes,
+P = V/C), and four contractile lengths l_c (µm), which are not volumes and are left out of
+the blood volume. Every flow leaves one compartment and enters another, so the blood
+volume (the sum of the 13 volumes) is conserved by construction.
+
+Numerics: the shared batched RK4 solver (:mod:`metacirc.models.solver`). A contracting
+single-fibre chamber is stiff (its series elastic element gives ∂p/∂V of tens of mmHg/mL)
+and, through an open valve, limits the explicit step; how much depends on the sample.
+:func:`solve` therefore refines the step per sample: a sample whose estimated fastest rate
+times the step exceeds ``stiffness_limit`` (or which fails) is solved again with twice the
+steps. Outputs: :func:`cycle_outputs`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numba
+import numpy as np
+
+from metacirc.models import cycle_outputs as co
+from metacirc.models.base import (
+    NON_FINITE,
+    NOT_CONVERGED,
+    Model,
+    SimulationResult,
+    ok_status,
+)
+from metacirc.models.components.fibre import (
+    activation_time_s,
+    beat_phase_s,
+    fibre_chamber,
+    fibre_chamber_elastance,
+)
+from metacirc.models.components.valves import VALVE_R_MAX, VALVE_STEEPNESS, valve_flow
+from metacirc.models.components.vessels import MMHG_IN_DYN_CM2, quadratic_resistance_flow
+from metacirc.models.solver import PeriodicOptions, model_function, solve_periodic
+
+# --------------------------------------------------------------------------------------
+# Inputs: every parameter of the model, in the order of the parameter row. The names are
+# those of config/models/pah.yaml (checked when the model is built).
+# --------------------------------------------------------------------------------------
+INPUT_NAMES: tuple[str, ...] = (
+    # The ten metamodel inputs (sampled).
+    "pulmonary_vascular_resistance",
+    "systemic_vascular_resistance",
+    "shunt_diameter",
+    "shunt_loss_coefficient",
+    "ventricular_max_active_stress",
+    "rv_unloaded_volume",
+    "rv_wall_volume",
+    "ra_wall_volume",
+    "proximal_distal_resistance_ratio",
+    "rv_activation_onset",
+    # Heart.
+    "heart_rate",
+    "lv_wall_volume",
+    "la_wall_volume",
+    "lv_unloaded_volume",
+    "la_unloaded_volume",
+    "ra_unloaded_volume",
+    "atrial_max_active_stress",
+    "lv_activation_onset",
+    "la_activation_onset",
+    "ra_activation_onset",
+    "ventricular_passive_scale",
+    "ventricular_passive_exponent",
+    "atrial_passive_scale",
+    "atrial_passive_exponent",
+    "ventricular_twitch_duration_slope",
+    "atrial_twitch_duration_slope",
+    "twitch_rise_time",
+    "twitch_decay_time",
+    "sarcomere_reference_length",
+    "series_elastic_stiffness",
+    "isometric_length_slope",
+    "contractile_reference_length",
+    "twitch_length_offset",
+    "unloaded_shortening_velocity",
+    # Circulation.
+    "ascending_aorta_compliance",
+    "descending_aorta_compliance",
+    "upper_body_compliance",
+    "lower_body_compliance",
+    "systemic_venous_compliance",
+    "main_pa_compliance",
+    "left_pa_compliance",
+    "right_pa_compliance",
+    "pulmonary_venous_compliance",
+    "aortic_arch_resistance",
+    "systemic_venous_resistance",
+    "pulmonary_venous_resistance",
+    "pa_left_flow_fraction",
+    "upper_body_flow_fraction",
+    "blood_volume",
+    "inflow_valve_resistance",
+    "outflow_valve_resistance",
+    # Shunt.
+    "shunt_length",
+    "blood_viscosity",
+    "blood_density",
+)
+
+(
+    PVR, SVR, D_SHUNT, K_SHUNT, T0_V, V0_RV, VW_RV, VW_RA, RATIO, ON_RV,
+    HR, VW_LV, VW_LA, V0_LV, V0_LA, V0_RA, T0_A, ON_LV, ON_LA, ON_RA,
+    C1_V, C2_V, C1_A, C2_A, B_V, B_A, TAU_R, TAU_D, LS0, E_A, A_L, LC0, L_D, V_0,
+    C_AA, C_DA, C_UB, C_LB, C_SV, C_MPA, C_LPA, C_RPA, C_PV,
+    R_ARCH, R_SV, R_PV, F_LPA, F_UB, V_BLOOD, R_VALVE_IN, R_VALVE_OUT,
+    L_SHUNT, MU_BLOOD, RHO_BLOOD,
+) = range(len(INPUT_NAMES))
+
+# Derived entries of the parameter row, after the inputs: the period, conductances
+# (mL/(s·mmHg)) of the bed resistances and connections and elastances (mmHg/mL) of the
+# vessels (so that the right-hand side multiplies instead of dividing), shunt constants,
+# switches and valve constants.
+N_INPUTS = len(INPUT_NAMES)
+(
+    PERIOD, GP_LPA, GD_LPA, GP_RPA, GD_RPA, GP_UB, GD_UB, GP_LB, GD_LB, G_ARCH, G_SV, G_PV,
+    E_MPA, E_LPA, E_RPA, E_PV, E_AA, E_DA, E_UB, E_LB, E_SV,
+    R_SHUNT, K_SHUNT_LOSS, SHUNT_OPEN, SHUNT_FROM_MAIN, LOG10_R_IN, LOG10_R_OUT, LOG10_R_CLOSED,
+    VALVE_SLOPE,
+) = range(N_INPUTS, N_INPUTS + 29)
+N_PARAMS = N_INPUTS + 29
+
+# --------------------------------------------------------------------------------------
+# States.
+# --------------------------------------------------------------------------------------
+STATE_NAMES: tuple[str, ...] = (
+    "ra_volume", "rv_volume", "la_volume", "lv_volume",
+    "main_pa_volume", "left_pa_volume", "right_pa_volume", "pulmonary_venous_volume",
+    "ascending_aorta_volume", "descending_aorta_volume", "upper_body_volume",
+    "lower_body_volume", "systemic_venous_volume",
+    "ra_contractile_length", "rv_contractile_length", "la_contractile_length",
+    "lv_contractile_length",
+)
+(
+    S_RA, S_RV, S_LA, S_LV, S_MPA, S_LPA, S_RPA, S_PV, S_AA, S_DA, S_UB, S_LB, S_SV,
+    S_LC_RA, S_LC_RV, S_LC_LA, S_LC_LV,
+) = range(len(STATE_NAMES))
+N_STATES = len(STATE_NAMES)
+#: The states that hold blood (mL); their sum is the conserved blood volume.
+VOLUME_STATES = slice(S_RA, S_SV + 1)
+
+# --------------------------------------------------------------------------------------
+# Observables on the output grid of the final beat.
+# --------------------------------------------------------------------------------------
+OBSERVABLE_NAMES: tuple[str, ...] = (
+    "rv_volume_ml", "lv_volume_ml", "aortic_pressure_mmhg", "pa_pressure_mmhg",
+    "shunt_gradient_mmhg", "pulmonary_flow_ml_s", "systemic_flow_ml_s", "shunt_flow_ml_s",
+    "lv_pressure_mmhg", "rv_pressure_mmhg", "la_pressure_mmhg", "ra_pressure_mmhg",
+    "stiffness_per_s",
+)
+(
+    O_V_RV, O_V_LV, O_P_AO, O_P_PA, O_DP_SHUNT, O_Q_P, O_Q_S, O_Q_SHUNT,
+    O_P_LV, O_P_RV, O_P_LA, O_P_RA, O_STIFFNESS,
+) = range(len(OBSERVABLE_NAMES))
+N_OBSERVED = len(OBSERVABLE_NAMES)
+
+SHUNT_ORIGINS = ("left_pa", "main_pa")
+
+
+@numba.njit(cache=True)
+def _chamber(y, p, phase, s_vol, s_lc, vw, v0, t0, onset, c1, c2, b):
+    """Pressure (mmHg) and dl_c/dt (µm/s) of the chamber held in states ``s_vol``, ``s_lc``.
+
+    ``phase``: time in the beat (s).
+    """
+    t_act = activation_time_s(phase, p[onset], p[PERIOD])
+    return fibre_chamber(y[s_vol], y[s_lc], t_act, p[vw], p[v0], p[t0], p[c1], p[c2], p[b],
+                         p[LS0], p[E_A], p[A_L], p[LC0], p[TAU_R], p[TAU_D], p[L_D], p[V_0])
+
+
+@numba.njit(cache=True)
+def _elastance(y, p, phase, s_vol, s_lc, vw, v0, t0, onset, c1, c2, b):
+    """Stiffness ∂p/∂V (mmHg/mL) of the chamber held in states ``s_vol``, ``s_lc``."""
+    t_act = activation_time_s(phase, p[onset], p[PERIOD])
+    return fibre_chamber_elastance(y[s_vol], y[s_lc], t_act, p[vw], p[v0], p[t0], p[c1], p[c2],
+                                   p[b], p[LS0], p[E_A], p[A_L], p[LC0], p[TAU_R], p[TAU_D],
+                                   p[L_D])
+
+
+@numba.njit(cache=True)
+def _conductance(flow, dp):
+    """Conductance Q/ΔP (mL/(s·mmHg)) of a valve at its present flow and pressure drop."""
+    return flow / dp if dp != 0.0 else 0.0
+
+
+@numba.njit(cache=True)
+def _evaluate(t, y, p, dydt, obs, with_observables):
+    """Right-hand side of one state into ``dydt``; observables into ``obs`` if asked.
+
+    dydt: volume balances (mL/s) of the 13 compartments and dl_c/dt (µm/s) of the four
+    chambers. ``obs`` (when ``with_observables``): :data:`OBSERVABLE_NAMES` in mL, mmHg
+    and mL/s. One function for both, so that the observables are the very pressures and
+    flows the integrator uses.
+    """
+    phase = beat_phase_s(t, p[PERIOD])
+    p_ra, dlc_ra = _chamber(y, p, phase, S_RA, S_LC_RA, VW_RA, V0_RA, T0_A, ON_RA, C1_A, C2_A, B_A)
+    p_rv, dlc_rv = _chamber(y, p, phase, S_RV, S_LC_RV, VW_RV, V0_RV, T0_V, ON_RV, C1_V, C2_V, B_V)
+    p_la, dlc_la = _chamber(y, p, phase, S_LA, S_LC_LA, VW_LA, V0_LA, T0_A, ON_LA, C1_A, C2_A, B_A)
+    p_lv, dlc_lv = _chamber(y, p, phase, S_LV, S_LC_LV, VW_LV, V0_LV, T0_V, ON_LV, C1_V, C2_V, B_V)
+    p_mpa = y[S_MPA] * p[E_MPA]
+    p_lpa = y[S_LPA] * p[E_LPA]
+    p_rpa = y[S_RPA] * p[E_RPA]
+    p_pv = y[S_PV] * p[E_PV]
+    p_aa = y[S_AA] * p[E_AA]
+    p_da = y[S_DA] * p[E_DA]
+    p_ub = y[S_UB] * p[E_UB]
+    p_lb = y[S_LB] * p[E_LB]
+    p_sv = y[S_SV] * p[E_SV]
+    r_in, r_out, r_closed, k = p[LOG10_R_IN], p[LOG10_R_OUT], p[LOG10_R_CLOSED], p[VALVE_SLOPE]
+    q_tricuspid = valve_flow(p_ra, p_rv, r_in, r_closed, k)
+    q_pulmonary = valve_flow(p_rv, p_mpa, r_out, r_closed, k)
+    q_mitral = valve_flow(p_la, p_lv, r_in, r_closed, k)
+    q_aortic = valve_flow(p_lv, p_aa, r_out, r_closed, k)
+    q_lpa_in = (p_mpa - p_lpa) * p[GP_LPA]
+    q_rpa_in = (p_mpa - p_rpa) * p[GP_RPA]
+    q_lpa_out = (p_lpa - p_pv) * p[GD_LPA]
+    q_rpa_out = (p_rpa - p_pv) * p[GD_RPA]
+    q_pv_out = (p_pv - p_la) * p[G_PV]
+    q_ub_in = (p_aa - p_ub) * p[GP_UB]
+    q_arch = (p_aa - p_da) * p[G_ARCH]
+    q_lb_in = (p_da - p_lb) * p[GP_LB]
+    q_ub_out = (p_ub - p_sv) * p[GD_UB]
+    q_lb_out = (p_lb - p_sv) * p[GD_LB]
+    q_sv_out = (p_sv - p_ra) * p[G_SV]
+    from_main = p[SHUNT_FROM_MAIN] > 0.0
+    p_origin = p_mpa if from_main else p_lpa
+    q_shunt = 0.0
+    if p[SHUNT_OPEN] > 0.0:
+        q_shunt = quadratic_resistance_flow(p_origin, p_da, p[R_SHUNT], p[K_SHUNT_LOSS])
+    shunt_from_mpa = q_shunt if from_main else 0.0
+    dydt[S_RA] = q_sv_out - q_tricuspid
+    dydt[S_RV] = q_tricuspid - q_pulmonary
+    dydt[S_MPA] = q_pulmonary - q_lpa_in - q_rpa_in - shunt_from_mpa
+    dydt[S_LPA] = q_lpa_in - q_lpa_out - (q_shunt - shunt_from_mpa)
+    dydt[S_RPA] = q_rpa_in - q_rpa_out
+    dydt[S_PV] = q_lpa_out + q_rpa_out - q_pv_out
+    dydt[S_LA] = q_pv_out - q_mitral
+    dydt[S_LV] = q_mitral - q_aortic
+    dydt[S_AA] = q_aortic - q_ub_in - q_arch
+    dydt[S_DA] = q_arch + q_shunt - q_lb_in
+    dydt[S_UB] = q_ub_in - q_ub_out
+    dydt[S_LB] = q_lb_in - q_lb_out
+    dydt[S_SV] = q_ub_out + q_lb_out - q_sv_out
+    dydt[S_LC_RA] = dlc_ra
+    dydt[S_LC_RV] = dlc_rv
+    dydt[S_LC_LA] = dlc_la
+    dydt[S_LC_LV] = dlc_lv
+    if with_observables:
+        obs[O_V_RV] = y[S_RV]
+        obs[O_V_LV] = y[S_LV]
+        obs[O_P_AO] = p_aa
+        obs[O_P_PA] = p_mpa
+        obs[O_DP_SHUNT] = p_origin - p_da
+        obs[O_Q_P] = q_lpa_out + q_rpa_out
+        obs[O_Q_S] = q_ub_out + q_lb_out
+        obs[O_Q_SHUNT] = q_shunt
+        obs[O_P_LV] = p_lv
+        obs[O_P_RV] = p_rv
+        obs[O_P_LA] = p_la
+        obs[O_P_RA] = p_ra
+        # Stiffness estimate: the fastest valve-coupled mode between two compartments
+        # relaxes at about (E_up + E_down)·G_valve (1/s); the largest one over the beat
+        # tells whether the RK4 step resolves it (see PahModel._simulate).
+        e_ra = _elastance(y, p, phase, S_RA, S_LC_RA, VW_RA, V0_RA, T0_A, ON_RA, C1_A, C2_A, B_A)
+        e_rv = _elastance(y, p, phase, S_RV, S_LC_RV, VW_RV, V0_RV, T0_V, ON_RV, C1_V, C2_V, B_V)
+        e_la = _elastance(y, p, phase, S_LA, S_LC_LA, VW_LA, V0_LA, T0_A, ON_LA, C1_A, C2_A, B_A)
+        e_lv = _elastance(y, p, phase, S_LV, S_LC_LV, VW_LV, V0_LV, T0_V, ON_LV, C1_V, C2_V, B_V)
+        obs[O_STIFFNESS] = max(
+            (e_ra + e_rv) * _conductance(q_tricuspid, p_ra - p_rv),
+            (e_rv + p[E_MPA]) * _conductance(q_pulmonary, p_rv - p_mpa),
+            (e_la + e_lv) * _conductance(q_mitral, p_la - p_lv),
+            (e_lv + p[E_AA]) * _conductance(q_aortic, p_lv - p_aa),
+            (e_la + p[E_PV]) * p[G_PV],
+            (e_ra + p[E_SV]) * p[G_SV],
+        )
+
+
+@model_function
+def pah_rhs(t, y, p, dydt):
+    """dy/dt of the PAH model: volume balances (mL/s) and dl_c/dt (µm/s)."""
+    _evaluate(t, y, p, dydt, dydt, False)
+
+
+@model_function
+def pah_observe(t, y, p, out):
+    """Observables of :data:`OBSERVABLE_NAMES` (mL, mmHg, mL/s) at time ``t``."""
+    dydt = np.empty(N_STATES)
+    _evaluate(t, y, p, dydt, out, True)
+
+
+@numba.njit(cache=True)
+def _derive_row(row, shunt_open, shunt_from_main, valve_r_closed, valve_steepness):
+    """Fill the derived entries of one parameter row from its inputs (in place).
+
+    Period (s); conductances of the proximal and distal resistances of the four beds, of
+    the arch and of the venous connections (mL/(s·mmHg)); elastances 1/C of the vessels
+    (mmHg/mL); the shunt's Poiseuille resistance (mmHg·s/mL) and loss K (mmHg·s²/mL²)
+    from its diameter (mm), length (cm), the blood viscosity (P) and density (g/mL);
+    switches; valve constants.
+    """
+    row[PERIOD] = 60.0 / row[HR]
+    ratio = row[RATIO]
+    branches = (
+        (row[PVR] / row[F_LPA], GP_LPA, GD_LPA),
+        (row[PVR] / (1.0 - row[F_LPA]), GP_RPA, GD_RPA),
+        (row[SVR] / row[F_UB], GP_UB, GD_UB),
+        (row[SVR] / (1.0 - row[F_UB]), GP_LB, GD_LB),
+    )
+    for total, i_p, i_d in branches:
+        row[i_p] = (1.0 + ratio) / (total * ratio)
+        row[i_d] = (1.0 + ratio) / total
+    row[G_ARCH] = 1.0 / row[R_ARCH]
+    row[G_SV] = 1.0 / row[R_SV]
+    row[G_PV] = 1.0 / row[R_PV]
+    compliances = (
+        (C_MPA, E_MPA), (C_LPA, E_LPA), (C_RPA, E_RPA), (C_PV, E_PV), (C_AA, E_AA),
+        (C_DA, E_DA), (C_UB, E_UB), (C_LB, E_LB), (C_SV, E_SV),
+    )
+    for i_c, i_e in compliances:
+        row[i_e] = 1.0 / row[i_c]
+    radius_cm = 0.05 * row[D_SHUNT]
+    area_cm2 = np.pi * radius_cm * radius_cm
+    row[R_SHUNT] = (8.0 * row[MU_BLOOD] * row[L_SHUNT]
+                    / (np.pi * radius_cm * radius_cm * radius_cm * radius_cm) / MMHG_IN_DYN_CM2)
+    row[K_SHUNT_LOSS] = (row[K_SHUNT] * row[RHO_BLOOD] / (2.0 * area_cm2 * area_cm2)
+                         / MMHG_IN_DYN_CM2)
+    row[SHUNT_OPEN] = 1.0 if shunt_open else 0.0
+    row[SHUNT_FROM_MAIN] = 1.0 if shunt_from_main else 0.0
+    row[LOG10_R_IN] = np.log10(row[R_VALVE_IN])
+    row[LOG10_R_OUT] = np.log10(row[R_VALVE_OUT])
+    row[LOG10_R_CLOSED] = np.log10(valve_r_closed)
+    row[VALVE_SLOPE] = valve_steepness
+
+
+@numba.njit(cache=True)
+def _initial_state(row, y):
+    """A starting state near the periodic one (in place): blood spread by guessed pressures.
+
+    Cavities start slightly above their unloaded volumes and contractile lengths at the
+    sarcomere's resting length; each vessel holds C·P at a typical pressure of its place;
+    the rest of the blood volume goes to the systemic veins (if the guesses hold more blood
+    than there is, every vessel is scaled down to fit).
+    """
+    y[S_RA] = 1.5 * row[V0_RA]
+    y[S_RV] = 1.5 * row[V0_RV]
+    y[S_LA] = 1.5 * row[V0_LA]
+    y[S_LV] = 1.5 * row[V0_LV]
+    rest = row[LS0] - 1.0 / row[E_A]
+    y[S_LC_RA] = rest
+    y[S_LC_RV] = rest
+    y[S_LC_LA] = rest
+    y[S_LC_LV] = rest
+    y[S_MPA] = 60.0 * row[C_MPA]
+    y[S_LPA] = 55.0 * row[C_LPA]
+    y[S_RPA] = 55.0 * row[C_RPA]
+    y[S_PV] = 10.0 * row[C_PV]
+    y[S_AA] = 70.0 * row[C_AA]
+    y[S_DA] = 70.0 * row[C_DA]
+    y[S_UB] = 40.0 * row[C_UB]
+    y[S_LB] = 40.0 * row[C_LB]
+    cavities = y[S_RA] + y[S_RV] + y[S_LA] + y[S_LV]
+    vessels = 0.0
+    for i in range(S_MPA, S_LB + 1):
+        vessels += y[i]
+    available = row[V_BLOOD] - cavities
+    venous = 4.0 * row[C_SV]
+    if vessels + venous > available:
+        scale = max(available, 0.0) / (vessels + venous)
+        for i in range(S_MPA, S_LB + 1):
+            y[i] *= scale
+        venous *= scale
+    else:
+        venous = available - vessels
+    y[S_SV] = venous
+
+
+@numba.njit(cache=True)
+def _prepare(inputs, shunt_open, shunt_from_main, valve_r_closed, valve_steepness, params, y0):
+    """Parameter rows and initial states of a batch, one sample at a time."""
+    for b in range(inputs.shape[0]):
+        for j in range(N_INPUTS):
+            params[b, j] = inputs[b, j]
+        _derive_row(params[b], shunt_open, shunt_from_main, valve_r_closed, valve_steepness)
+        _initial_state(params[b], y0[b])
+
+
+def prepare_batch(
+    values: dict[str, np.ndarray], variant: str = "post", shunt_origin: str = "main_pa"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter rows (B, :data:`N_PARAMS`) and initial states (B, :data:`N_STATES`).
+
+    ``values`` maps every name of :data:`INPUT_NAMES` to a (B,) array in its yaml unit.
+    """
+    missing = [n for n in INPUT_NAMES if n not in values]
+    if missing:
+        raise KeyError(f"pah: inputs {missing} are missing; the model needs {list(INPUT_NAMES)}")
+    if shunt_origin not in SHUNT_ORIGINS:
+        raise ValueError(
+            f"pah: option shunt_origin={shunt_origin!r}; allowed are {list(SHUNT_ORIGINS)}"
+        )
+    inputs = np.ascontiguousarray(
+        np.stack([np.asarray(values[n], dtype=np.float64) for n in INPUT_NAMES], axis=1)
+    )
+    n = inputs.shape[0]
+    params = np.empty((n, N_PARAMS))
+    y0 = np.empty((n, N_STATES))
+    _prepare(inputs, variant == "post", shunt_origin == "main_pa", VALVE_R_MAX, VALVE_STEEPNESS,
+             params, y0)
+    return params, y0
+
+
+@dataclass
+class PahSolution:
+    """Periodic solution of a batch, each sample at the step count it needed.
+
+    The fields of :class:`~metacirc.models.solver.PeriodicSolution` (``state``,
+    ``observed``, ``cycles``, ``converged``, ``finite``, ``residual``), plus ``params``
+    and ``y0`` (the parameter rows and initial states), ``steps_per_cycle`` (B,) RK4 steps
+    per beat used, and ``stiffness_step`` (B,): the largest estimated relaxation rate of a
+    valve-coupled mode over the final beat (observable ``stiffness_per_s``) times the step.
+    """
+
+    state: np.ndarray
+    observed: np.ndarray
+    cycles: np.ndarray
+    converged: np.ndarray
+    finite: np.ndarray
+    residual: np.ndarray
+    params: np.ndarray
+    y0: np.ndarray
+    steps_per_cycle: np.ndarray
+    stiffness_step: np.ndarray
+
+
+def solve(
+    values: dict[str, np.ndarray],
+    variant: str = "post",
+    shunt_origin: str = "main_pa",
+    options: PeriodicOptions | None = None,
+    stiffness_limit: float = 3.0,
+    max_steps_per_cycle: int = 4800,
+) -> PahSolution:
+    """Periodic solution of a batch, refining the RK4 step per sample where needed.
+
+    The single-fibre chambers are stiff while they contract against an open valve (the
+    series elastic element makes ∂p/∂V tens of mmHg/mL), and how stiff depends on the
+    sample. Every sample is first solved with ``options.steps_per_cycle`` steps per beat; a
+    sample that comes out non-finite, unconverged, or with ``stiffness_step`` above
+    ``stiffness_limit`` (RK4 is stable up to 2.79 on the real axis; the estimate is an
+    upper bound of the true rate, so the limit is set from accuracy tests) is solved again
+    with twice the steps, up to ``max_steps_per_cycle``. Each sample's result depends on
+    its own inputs only, so the batch composition does not matter.
+    """
+    options = options or PeriodicOptions()
+    params, y0 = prepare_batch(values, variant, shunt_origin)
+    n = params.shape[0]
+    period = params[:, PERIOD]
+    s = options.samples_per_cycle
+    state = np.empty((n, N_STATES))
+    observed = np.empty((n, s + 1, N_OBSERVED))
+    cycles = np.zeros(n, dtype=np.int64)
+    converged = np.zeros(n, dtype=bool)
+    finite = np.zeros(n, dtype=bool)
+    residual = np.full(n, np.inf)
+    steps_used = np.zeros(n, dtype=np.int64)
+    stiffness_step = np.full(n, np.nan)
+    pending = np.arange(n)
+    steps = options.steps_per_cycle
+    while pending.size:
+        run_options = replace(options, steps_per_cycle=steps)
+        sol = solve_periodic(pah_rhs, pah_observe, N_OBSERVED, y0[pending], params[pending],
+                             period[pending], run_options)
+        rate = np.max(sol.observed[:, :, O_STIFFNESS], axis=1)
+        product = rate * period[pending] / steps
+        state[pending] = sol.state
+        observed[pending] = sol.observed
+        cycles[pending] = sol.cycles
+        converged[pending] = sol.converged
+        finite[pending] = sol.finite
+        residual[pending] = sol.residual
+        steps_used[pending] = steps
+        stiffness_step[pending] = product
+        retry = ~sol.finite | ~sol.converged | ~(product <= stiffness_limit)
+        if 2 * steps > max_steps_per_cycle:
+            break
+        pending = pending[retry]
+        steps *= 2
+    return PahSolution(state, observed, cycles, converged, finite, residual, params, y0,
+                       steps_used, stiffness_step)
+
+
+def cycle_outputs(observed: np.ndarray) -> dict[str, np.ndarray]:
+    """The ten outputs (and a few extras) from the observables of the final beat.
+
+    Stroke volumes max V − min V (mL); aortic and PA pressures: mean, systolic (max) and
+    diastolic (min) (mmHg); mean shunt gradient = mean(P_origin − P_descending aorta)
+    (mmHg); Qp:Qs = mean flow through the lungs' distal resistances over mean flow through
+    the systemic beds' distal resistances (1).
+    """
+    q_p = co.cycle_mean(observed, O_Q_P)
+    q_s = co.cycle_mean(observed, O_Q_S)
+    return {
+        "rv_stroke_volume": co.stroke_volume(observed, O_V_RV),
+        "lv_stroke_volume": co.stroke_volume(observed, O_V_LV),
+        "mean_aortic_pressure": co.cycle_mean(observed, O_P_AO),
+        "mean_pa_pressure": co.cycle_mean(observed, O_P_PA),
+        "mean_shunt_gradient": co.cycle_mean(observed, O_DP_SHUNT),
+        "pa_diastolic_pressure": co.cycle_min(observed, O_P_PA),
+        "pa_systolic_pressure": co.cycle_max(observed, O_P_PA),
+        "aortic_systolic_pressure": co.cycle_max(observed, O_P_AO),
+        "aortic_diastolic_pressure": co.cycle_min(observed, O_P_AO),
+        "qp_qs_ratio": q_p / q_s,
+        "pulmonary_flow_ml_s": q_p,
+        "systemic_flow_ml_s": q_s,
+        "mean_shunt_flow_ml_s": co.cycle_mean(observed, O_Q_SHUNT),
+        "lv_end_diastolic_volume_ml": co.end_diastolic_volume(observed, O_V_LV),
+        "rv_end_diastolic_volume_ml": co.end_diastolic_volume(observed, O_V_RV),
+        "max_stiffness_per_s": co.cycle_max(observed, O_STIFFNESS),
+    }
+
+
+#: The model's declared outputs (config/models/pah.yaml); the rest of
+#: :func:`cycle_outputs` are kept as extra columns.
+OUTPUT_NAMES: tuple[str, ...] = (
+    "rv_stroke_volume", "lv_stroke_volume", "mean_aortic_pressure", "mean_pa_pressure",
+    "mean_shunt_gradient", "pa_diastolic_pressure", "pa_systolic_pressure",
+    "aortic_systolic_pressure", "aortic_diastolic_pressure", "qp_qs_ratio",
+)
+
+
+class PahModel(Model):
+    """Model 2: PAH with a Potts shunt; variants ``post`` (shunt open) and ``pre`` (none).
+
+    Options (config/models/pah.yaml ``options``): ``shunt_origin`` (``left_pa`` or
+    ``main_pa``) and the periodic-solver settings ``max_cycles``, ``tolerance``,
+    ``steps_per_cycle``, ``samples_per_cycle``.
+    """
+
+    name = "pah"
+    variants = ("post", "pre")
+
+    def __init__(self, space, variant: str | None = None) -> None:
+        super().__init__(space, variant)
+        names = set(space.input_names)
+        if names != set(INPUT_NAMES):
+            raise ValueError(
+                f"{space.source}: the pah model needs exactly the inputs {list(INPUT_NAMES)}; "
+                f"missing {sorted(set(INPUT_NAMES) - names)}, "
+                f"unknown {sorted(names - set(INPUT_NAMES))}"
+            )
+        origin = self.options.get("shunt_origin", "main_pa")
+        if origin not in SHUNT_ORIGINS:
+            raise ValueError(
+                f"{space.source}: option shunt_origin={origin!r}; allowed are "
+                f"{list(SHUNT_ORIGINS)}"
+            )
+        outputs = {o.name for o in space.outputs}
+        if outputs != set(OUTPUT_NAMES):
+            raise ValueError(
+                f"{space.source}: the pah model computes the outputs {list(OUTPUT_NAMES)}; "
+                f"the file declares {sorted(outputs)}"
+            )
+
+    @property
+    def solver_options(self) -> PeriodicOptions:
+        """Periodic-solver settings from the model's options."""
+        o = self.options
+        return PeriodicOptions(
+            max_cycles=int(o.get("max_cycles", 60)),
+            tolerance=float(o.get("tolerance", 1e-3)),
+            steps_per_cycle=int(o.get("steps_per_cycle", 600)),
+            samples_per_cycle=int(o.get("samples_per_cycle", 200)),
+        )
+
+    def solve(self, values: dict[str, np.ndarray]) -> PahSolution:
+        """Periodic solution of a batch of full input dicts, with this model's options."""
+        o = self.options
+        return solve(values, self.variant, str(o.get("shunt_origin", "main_pa")),
+                     self.solver_options, float(o.get("stiffness_limit", 3.0)),
+                     int(o.get("max_steps_per_cycle", 4800)))
+
+    def _simulate(self, values: dict[str, np.ndarray]) -> SimulationResult:
+        solution = self.solve(values)
+        n = solution.cycles.shape[0]
+        status, reason = ok_status(n)
+        tolerance = self.solver_options.tolerance
+        for i in range(n):
+            if not solution.finite[i]:
+                status[i] = NON_FINITE
+                reason[i] = (
+                    f"non-finite state or observable in beat {solution.cycles[i]} "
+                    f"({solution.steps_per_cycle[i]} steps per beat)"
+                )
+            elif not solution.converged[i]:
+                status[i] = NOT_CONVERGED
+                reason[i] = (
+                    f"no periodic state after {solution.cycles[i]} beats (residual "
+                    f"{solution.residual[i]:.3g} > tolerance {tolerance:g})"
+                )
+        outputs = cycle_outputs(solution.observed)
+        declared = {k: outputs[k] for k in OUTPUT_NAMES}
+        extras = {k: v for k, v in outputs.items() if k not in declared}
+        extras["cycles"] = solution.cycles.astype(float)
+        extras["steps_per_cycle"] = solution.steps_per_cycle.astype(float)
+        extras["stiffness_step"] = solution.stiffness_step
+        return SimulationResult(outputs=declared, status=status, reason=reason, extras=extras)
+
+
+def reference_solution(
+    params_row: np.ndarray,
+    y0_row: np.ndarray,
+    samples_per_cycle: int = 200,
+    rtol: float = 1e-8,
+    atol: float = 1e-9,
+    tolerance: float = 1e-7,
+    max_cycles: int = 400,
+) -> tuple[np.ndarray, int]:
+    """One sample solved by scipy's LSODA (stiff/non-stiff switching), for checks.
+
+    The same equations as the batched solver (:func:`pah_rhs`), integrated beat by beat
+    from ``y0_row`` without acceleration until no state changes by more than
+    ``tolerance`` (relative) over a beat. Returns the observables of the final beat on the
+    output grid, (samples_per_cycle + 1, :data:`N_OBSERVED`), and the beats integrated.
+    Slow (about 10 ms per beat); meant for tests and benchmarks, not for studies.
+    """
+    from scipy.integrate import solve_ivp
+
+    p = np.ascontiguousarray(params_row, dtype=np.float64)
+    period = p[PERIOD]
+
+    def fun(t: float, y: np.ndarray) -> np.ndarray:
+        dydt = np.empty(N_STATES)
+        pah_rhs(t, np.ascontiguousarray(y), p, dydt)
+        return dydt
+
+    y = np.array(y0_row, dtype=np.float64)
+    grid = np.linspace(0.0, period, samples_per_cycle + 1)
+    for cycle in range(max_cycles):
+        t0 = cycle * period
+        run = solve_ivp(fun, (t0, t0 + period), y, method="LSODA", t_eval=t0 + grid,
+                        rtol=rtol, atol=atol)
+        if not run.success:
+            raise RuntimeError(f"reference_solution: LSODA failed in beat {cycle}: {run.message}")
+        y_next = run.y[:, -1]
+        change = np.max(np.abs(y_next - y) / np.maximum(np.abs(y_next), 1e-6))
+        y = y_next
+        if change < tolerance:
+            break
+    observed = np.empty((samples_per_cycle + 1, N_OBSERVED))
+    for k in range(samples_per_cycle + 1):
+        pah_observe(t0 + grid[k], np.ascontiguousarray(run.y[:, k]), p, observed[k])
+    return observed, cycle + 1
