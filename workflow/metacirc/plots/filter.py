@@ -66,7 +66,9 @@ def plot_filter_report(
         )
     ax_ranges.set_xlabel("converged runs removed")
     ax_ranges.set_title("physiological filter")
-    ax_ranges.legend(loc="lower right", fontsize=8)
+    ax_ranges.legend(
+        loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=8, frameon=False
+    )
     fig.tight_layout()
     with atomic_path(target) as tmp:
         fig.savefig(tmp, dpi=120)
