@@ -30,35 +30,20 @@ import sys
 import time
 from pathlib import Path
 
-import numba
 import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
-from scipy.stats import qmc
 
 sys.path.insert(0, str(Path(__file__).parent))
 from metacirc.models import cycle_outputs as co
 from metacirc.models import liver, load_model
 from record import record
+from workload import sobol_inputs, time_batched
 
 #: Runs of a Saltelli design with N = 1024 base samples and 18 inputs, (2d + 2) N.
 SALTELLI_RUNS = (2 * 18 + 2) * 1024
 
-
-def design(model, n: int, seed: int = 20240601) -> pd.DataFrame:
-    """``n`` scrambled Sobol' points scaled to the bounds of the model's sampled inputs."""
-    inputs = model.sampled_inputs
-    unit = qmc.Sobol(d=len(inputs), scramble=True, seed=seed).random(n)
-    low = np.array([p.low for p in inputs])
-    high = np.array([p.high for p in inputs])
-    return pd.DataFrame(low + unit * (high - low), columns=[p.name for p in inputs])
-
-
-def timed_simulate(model, table: pd.DataFrame) -> tuple[pd.DataFrame, float]:
-    start = time.perf_counter()
-    result = model.simulate(table)
-    return result, time.perf_counter() - start
 
 
 def scipy_beat(y: np.ndarray, params: np.ndarray, method: str, times=None):
@@ -171,21 +156,10 @@ def main() -> None:
 
     load_before = os.getloadavg()[0]
     model = load_model("liver")
-    table = design(model, args.samples)
-    start = time.perf_counter()
-    model.simulate(table.iloc[:8])
-    warmup_s = time.perf_counter() - start
-
-    threads = numba.get_num_threads()
-    result, batched_s = timed_simulate(model, table)
-    numba.set_num_threads(1)
-    try:
-        part = table.iloc[: max(args.samples // 4, 1)]
-        _, single_s = timed_simulate(model, part)
-    finally:
-        numba.set_num_threads(threads)
-    runs_per_s = args.samples / batched_s
-    single_runs_per_s = len(part) / single_s
+    table = sobol_inputs(model, args.samples)
+    timing = time_batched(model, table)
+    result, runs_per_s = timing.result, timing.runs_per_s
+    single_runs_per_s = timing.runs_per_s_one_thread
 
     scipy_s = {m: scipy_seconds_per_run(model, table, result, args.baseline, m)
                for m in ("LSODA", "RK45")}
@@ -200,13 +174,8 @@ def main() -> None:
         "bench_liver",
         {
             "samples": args.samples,
-            "numba_threads": threads,
-            "warmup_compile_or_cache_load_s": round(warmup_s, 3),
-            "batched_wall_s": round(batched_s, 3),
-            "runs_per_s": round(runs_per_s, 1),
-            "runs_per_s_one_thread": round(single_runs_per_s, 1),
+            **timing.summary(),
             "projected_saltelli_1024_s": round(SALTELLI_RUNS / runs_per_s, 1),
-            "status_counts": result["status"].value_counts().to_dict(),
             "mean_beats_per_run": round(float((result.loc[ok, "pre_cycles"]
                                                + result.loc[ok, "post_cycles"]).mean()), 2),
             "max_beats_per_run": int((result.loc[ok, "pre_cycles"]

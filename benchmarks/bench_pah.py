@@ -28,7 +28,6 @@ import sys
 import time
 from pathlib import Path
 
-import numba
 import numpy as np
 import pandas as pd
 from SALib.sample import sobol
@@ -37,6 +36,7 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, str(Path(__file__).parent))
 from metacirc.models import load_model, pah
 from record import record
+from workload import time_batched
 
 #: Runs of the study's Saltelli design: (2d + 2)·N with d = 10, N = 1024.
 SALTELLI_RUNS = (2 * 10 + 2) * 1024
@@ -47,11 +47,6 @@ def saltelli_design(model, base_samples: int, seed: int = 20240917) -> pd.DataFr
     x = sobol.sample(problem, base_samples, calc_second_order=True, seed=seed)
     return pd.DataFrame(x, columns=problem["names"])
 
-
-def timed_simulate(model, table: pd.DataFrame) -> tuple[pd.DataFrame, float]:
-    start = time.perf_counter()
-    result = model.simulate(table)
-    return result, time.perf_counter() - start
 
 
 def full_values(model, rows: pd.DataFrame) -> dict[str, np.ndarray]:
@@ -95,20 +90,9 @@ def main() -> None:
     load_before = os.getloadavg()[0]
     model = load_model("pah")
     table = saltelli_design(model, args.base_samples)
-    start = time.perf_counter()
-    model.simulate(table.iloc[:8])
-    warmup_s = time.perf_counter() - start
-
-    threads = numba.get_num_threads()
-    result, batched_s = timed_simulate(model, table)
-    numba.set_num_threads(1)
-    try:
-        part = table.iloc[: max(len(table) // 4, 1)]
-        _, single_s = timed_simulate(model, part)
-    finally:
-        numba.set_num_threads(threads)
-    runs_per_s = len(table) / batched_s
-    single_runs_per_s = len(part) / single_s
+    timing = time_batched(model, table)
+    result, runs_per_s = timing.result, timing.runs_per_s
+    single_runs_per_s = timing.runs_per_s_one_thread
 
     ok = result.index[result["status"] == "ok"][: args.baseline]
     params, y0 = pah.prepare_batch(full_values(model, table.loc[ok]), "post", "main_pa")
@@ -119,14 +103,9 @@ def main() -> None:
         {
             "base_samples": args.base_samples,
             "runs": len(table),
-            "numba_threads": threads,
-            "warmup_compile_or_cache_load_s": round(warmup_s, 3),
-            "batched_wall_s": round(batched_s, 3),
-            "runs_per_s": round(runs_per_s, 1),
-            "runs_per_s_one_thread": round(single_runs_per_s, 1),
+            **timing.summary(),
             "target_runs_per_s": 75.0,
             "projected_saltelli_1024_s": round(SALTELLI_RUNS / runs_per_s, 1),
-            "status_counts": result["status"].value_counts().to_dict(),
             "steps_per_cycle_counts": {str(int(k)): int(v) for k, v in
                                        result["steps_per_cycle"].value_counts().items()},
             "mean_beats_per_run": round(float(result["cycles"].mean()), 2),

@@ -15,21 +15,11 @@ from pathlib import Path
 
 import numba
 import numpy as np
-import pandas as pd
-from scipy.stats import qmc
 
 sys.path.insert(0, str(Path(__file__).parent))
 from metacirc.models import load_model
 from record import record
-
-
-def design(model, n: int, seed: int = 20240601) -> pd.DataFrame:
-    """``n`` scrambled Sobol' points scaled to the bounds of the model's sampled inputs."""
-    inputs = model.sampled_inputs
-    unit = qmc.Sobol(d=len(inputs), scramble=True, seed=seed).random(n)
-    low = np.array([p.low for p in inputs])
-    high = np.array([p.high for p in inputs])
-    return pd.DataFrame(low + unit * (high - low), columns=[p.name for p in inputs])
+from workload import sobol_inputs, timed_simulate
 
 
 def main() -> None:
@@ -39,10 +29,8 @@ def main() -> None:
     args = parser.parse_args()
 
     model = load_model("perfusion")
-    table = design(model, args.batch)
-    start = time.perf_counter()
-    model.simulate(table.iloc[:8])
-    warmup_s = time.perf_counter() - start
+    table = sobol_inputs(model, args.batch)
+    _, warmup_s = timed_simulate(model, table.iloc[:8])
 
     times = []
     for _ in range(args.repeats):
