@@ -89,3 +89,42 @@ def test_derived_seeds_are_stable_and_distinct():
     assert derive_seed(1, "sampling", "liver") == derive_seed(1, "sampling", "liver")
     assert derive_seed(1, "sampling", "liver") != derive_seed(1, "split", "liver")
     assert derive_seed(1, "sampling", "liver") != derive_seed(2, "sampling", "liver")
+
+
+@pytest.mark.parametrize(
+    ("study", "field", "allowed"),
+    [
+        ({"models": {"pah": {"variant": "during"}}}, "models.pah.variant", "'post', 'pre'"),
+        ({"models": {"liver": {"options": {"resektion": "left"}}}}, "models.liver", "resection"),
+        (
+            {"models": {"liver": {"filter_ranges": {"portal_presure": [3, 30]}}}},
+            "models.liver",
+            "portal_pressure",
+        ),
+        (
+            {"models": {"perfusion": {}}, "morris": {"model": "liver", "variants": ["post"]}},
+            "morris.variants[0]",
+            "'default'",
+        ),
+    ],
+)
+def test_model_settings_are_checked_against_the_parameter_spaces(
+    study, field, allowed, repo, monkeypatch
+):
+    from metacirc.config import check_models
+
+    config = validate_config(study)
+    monkeypatch.chdir(repo)  # space files are relative to the working dir, as in Snakemake
+    with pytest.raises(ConfigError) as error:
+        check_models(config)
+    assert f"config field {field}" in str(error.value)
+    assert allowed in str(error.value)
+
+
+def test_registry_variants_match_the_model_classes():
+    import importlib
+
+    from metacirc.models import REGISTRY, VARIANTS
+
+    for name, (module, cls) in REGISTRY.items():
+        assert getattr(importlib.import_module(module), cls).variants == VARIANTS[name]

@@ -9,6 +9,7 @@ from metacirc.filtering import apply_filter
 from metacirc.io import read_table, write_table
 from metacirc.models import load_model
 from metacirc.models.base import OK
+from metacirc.parameters import ParameterSpaceError
 from metacirc.sampling import saltelli_design
 from metacirc.simulation import merge_shards, parse_scatteritem, shard_rows, simulate_design
 from metacirc.splitting import train_test_split, training_sizes, training_subset
@@ -87,6 +88,15 @@ def test_filter_counts_each_range(simulations, model):
     dataset, report = apply_filter(simulations, space)
     row = report.set_index("output").loc[name]
     assert row["removed"] == int((values > cut).sum()) > 0
+    others = [o.name for o in space.scalar_outputs if o.name != name and o.physiological_range]
+    outside_others = np.zeros(len(values), dtype=bool)
+    for other in others:
+        low, high = space.outputs[[o.name for o in space.outputs].index(other)].physiological_range
+        v = simulations[other].to_numpy()
+        outside_others |= (v < (low if low is not None else -np.inf)) | (
+            v > (high if high is not None else np.inf)
+        )
+    assert row["removed_only_by_this"] == int(((values > cut).to_numpy() & ~outside_others).sum())
     assert report.iloc[-1]["output"] == "all ranges"
     assert report.iloc[-1]["removed"] == int((~dataset["physiological"]).sum())
     assert not dataset.loc[values > cut, "physiological"].any()
@@ -153,3 +163,18 @@ def test_write_is_atomic_on_failure(tmp_path):
         write_table(Boom({"a": [1]}), target)
     assert target.read_text() == "old\n"
     assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
+
+
+def test_written_files_get_ordinary_permissions(tmp_path):
+    import os
+
+    write_table(pd.DataFrame({"a": [1.0]}), tmp_path / "table.parquet")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "table.parquet").stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_a_design_that_does_not_fit_the_model_fails_the_shard(model, design):
+    wrong = design.rename(columns={model.sampled_inputs[0].name: "not_an_input"})
+    with pytest.raises(ParameterSpaceError, match="not_an_input"):
+        simulate_design(model, wrong)

@@ -55,10 +55,15 @@ def test_statuses_are_known_and_results_independent_of_the_batch(model):
     design = saltelli_design(model.space, 4, False, seed=1).drop(columns="sample_id")
     batch = model.simulate(design)
     assert set(batch["status"]) <= set(STATUSES)
+    assert (batch["status"] == OK).sum() >= len(batch) // 2, batch["reason"].unique()
     reversed_batch = model.simulate(design.iloc[::-1]).loc[design.index]
     alone = pd.concat([model.simulate(design.iloc[[k]]) for k in (0, len(design) - 1)])
-    columns = model.space.output_columns
-    np.testing.assert_array_equal(reversed_batch[columns].to_numpy(), batch[columns].to_numpy())
-    np.testing.assert_array_equal(
-        alone[columns].to_numpy(), batch.iloc[[0, -1]][columns].to_numpy()
-    )
+    pd.testing.assert_frame_equal(reversed_batch, batch, check_exact=True)
+    pd.testing.assert_frame_equal(alone, batch.iloc[[0, -1]], check_exact=True)
+
+
+def test_failed_samples_carry_no_outputs(model):
+    inputs = _defaults(model, 2)
+    inputs.loc[1, model.sampled_inputs[0].name] = np.nan
+    table = model.simulate(inputs)
+    assert table.loc[1, model.space.output_columns].isna().all()

@@ -3,7 +3,7 @@
 # Four single-fibre chambers (Arts geometry, Arts–Kerckhoffs active stress) in a closed
 # loop with upper and lower body, ascending and descending aorta, aortic arch, main, left
 # and right pulmonary arteries, pulmonary and systemic veins, and a Potts shunt from the
-# left PA (or main PA, option shunt_origin) to the descending aorta. Equations:
+# main PA (default; option shunt_origin: left_pa) to the descending aorta. Equations:
 # workflow/metacirc/models/pah.py and components/fibre.py.
 #
 # The full parameter set is exposed (for Morris screening); the ten metamodel inputs of the
@@ -119,7 +119,7 @@ inputs:
   # ---------------------------------------------------------------- heart
   - name: heart_rate
     symbol: HR
-    unit: 1/min
+    unit: bpm
     low: 70.0
     high: 120.0
     default: 90.0

@@ -106,6 +106,46 @@ def enabled_models(config: dict[str, Any]) -> list[str]:
     return [name for name, own in config["models"].items() if own.get("enabled", True)]
 
 
+def space_file_of(config: dict[str, Any], name: str) -> str:
+    """The parameter-space file of model ``name`` in a study, relative to the working dir."""
+    own = config["models"].get(name, {}).get("space_file")
+    return own or f"config/models/{name}.yaml"
+
+
+def check_models(config: dict[str, Any]) -> None:
+    """Check what the schema cannot: each model's variant, option keys and filter ranges.
+
+    Reads the parameter-space files only (no model is compiled), so that a misspelt
+    option or output name fails before any job runs, naming the config field.
+    """
+    from metacirc.models import VARIANTS
+    from metacirc.parameters import ParameterSpaceError, load_parameter_space
+
+    morris = config["morris"]
+    studied = enabled_models(config)
+    checks = [
+        (name, model_settings(config, name).variant, f"models.{name}.variant") for name in studied
+    ]
+    if morris["enabled"]:
+        checks += [
+            (morris["model"], variant, f"morris.variants[{k}]")
+            for k, variant in enumerate(morris["variants"])
+        ]
+    for name, variant, field_name in checks:
+        allowed = VARIANTS[name]
+        if variant is not None and variant not in allowed:
+            raise ConfigError(
+                f"config field {field_name}: model {name!r} has no variant {variant!r}; "
+                f"allowed variants are {list(allowed)}"
+            )
+        settings = model_settings(config, name)
+        try:
+            space = load_parameter_space(space_file_of(config, name))
+            space.with_options(settings.options).with_ranges(settings.filter_ranges)
+        except ParameterSpaceError as error:
+            raise ConfigError(f"config field models.{name}: {error}") from error
+
+
 def build_model(settings: ModelSettings):  # -> metacirc.models.Model (lazy import)
     """The model of ``settings``: its variant, parameter-space file and option overrides."""
     from metacirc.models import load_model

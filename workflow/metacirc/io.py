@@ -33,10 +33,19 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     tmp = Path(tmp_name)
     try:
         yield tmp
+        # mkstemp makes the file private (0600); give it the permissions of a plain open()
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def _umask() -> int:
+    """The process's file-creation mask (read by setting it and putting it back)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_table(table: pd.DataFrame, target: str | os.PathLike[str]) -> None:
@@ -69,8 +78,3 @@ def write_json(data: Any, target: str | os.PathLike[str]) -> None:
     """Write JSON atomically, keys sorted so that the same data gives the same bytes."""
     with atomic_path(target) as tmp:
         tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
-
-
-def read_json(source: str | os.PathLike[str]) -> Any:
-    """Read a JSON file."""
-    return json.loads(Path(source).read_text())

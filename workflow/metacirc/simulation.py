@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from metacirc.models.base import Model
+from metacirc.parameters import ParameterSpaceError
 
 SIMULATION_ERROR = "simulation_error"
 
@@ -46,20 +47,27 @@ def shard_rows(n_rows: int, index: int, count: int) -> slice:
 def _simulate_robust(model: Model, inputs: pd.DataFrame) -> pd.DataFrame:
     try:
         return model.simulate(inputs)
+    except ParameterSpaceError:
+        raise  # the design does not fit the model: no sample can run, say so now
     except Exception as batch_error:  # a model bug: isolate the samples that trigger it
         log.warning("batch of %d samples raised %r; retrying one by one", len(inputs), batch_error)
-        rows = []
+        rows, errors = [], 0
         for label in inputs.index:
             one = inputs.loc[[label]]
             try:
                 rows.append(model.simulate(one))
             except Exception as error:
+                errors += 1
                 failed = pd.DataFrame(
                     {c: [np.nan] for c in model.space.output_columns}, index=one.index
                 )
                 failed["status"] = SIMULATION_ERROR
                 failed["reason"] = f"{type(error).__name__}: {error}"
                 rows.append(failed)
+        if errors == len(inputs):
+            raise RuntimeError(
+                f"every one of {len(inputs)} samples raised; the model itself is broken"
+            ) from batch_error
         return pd.concat(rows)
 
 

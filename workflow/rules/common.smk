@@ -2,12 +2,25 @@
 
 import dataclasses
 
-from metacirc.config import enabled_models, model_settings, validate_config
+from metacirc.config import (
+    check_models,
+    derive_seed,
+    enabled_models,
+    model_settings,
+    space_file_of,
+    validate_config,
+)
 
-# The schema was checked by `validate` in the Snakefile; this fills nested defaults too.
+# The schema was checked by `validate` in the Snakefile; this fills nested defaults too,
+# and checks variants, option keys and filter ranges against the parameter-space files.
 CONFIG = validate_config(config)
+check_models(CONFIG)
 MODELS = enabled_models(CONFIG)
 CONDA_ENV = "../../envs/metacirc.yaml"
+
+# What every job needs to build its model; rules add the fields they use, so that changing
+# a filter range, say, reruns the filter and not the simulations.
+MODEL_FIELDS = ("name", "variant", "space_file", "options")
 
 
 scattergather:
@@ -16,23 +29,37 @@ scattergather:
 
 wildcard_constraints:
     model="|".join(sorted(set(CONFIG["models"]) | {CONFIG["morris"]["model"]})),
-
-
-def settings_of(wildcards):
-    """The settled settings of the model of a job, as a plain dict (rule params).
-
-    The parameter-space file is the one the job lists as input, so that the model reads
-    the same file whose changes make Snakemake rerun the job.
-    """
-    settings = dataclasses.asdict(model_settings(CONFIG, wildcards.model))
-    settings["space_file"] = space_file(wildcards)
-    return settings
+    scatteritem=r"\d+-of-\d+",
 
 
 def space_file(wildcards):
     """The parameter-space file of the model of a job (an input, so edits rerun it)."""
-    own = CONFIG["models"].get(wildcards.model, {}).get("space_file")
-    return own or f"config/models/{wildcards.model}.yaml"
+    return space_file_of(CONFIG, wildcards.model)
+
+
+def settings_of(*fields):
+    """Rule params: the model's settled settings, only ``MODEL_FIELDS`` and ``fields``.
+
+    The parameter-space file is the one the job lists as input, so that the model reads
+    the same file whose changes make Snakemake rerun the job.
+    """
+
+    def params(wildcards):
+        settings = dataclasses.asdict(model_settings(CONFIG, wildcards.model))
+        settings["space_file"] = space_file(wildcards)
+        keep = set(MODEL_FIELDS) | set(fields)
+        return {key: value for key, value in settings.items() if key in keep}
+
+    return params
+
+
+def morris_settings(wildcards):
+    """Rule params: trajectories, levels and seed of one Morris screening job."""
+    morris = CONFIG["morris"]
+    seed = morris["seed"]
+    if seed is None:
+        seed = derive_seed(CONFIG["seed"], "morris", wildcards.model, wildcards.variant)
+    return {"trajectories": morris["trajectories"], "levels": morris["levels"], "seed": seed}
 
 
 def dataset_targets(model):

@@ -18,9 +18,11 @@ rule filter_physiological:
             subcategory="{model}",
         ),
     params:
-        settings=settings_of,
+        settings=settings_of("filter_ranges"),
     log:
         "logs/filter_physiological/{model}.log",
+    benchmark:
+        "benchmarks/rules/filter_physiological/{model}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -43,9 +45,11 @@ rule split_dataset:
         test_fraction=CONFIG["split"]["test_fraction"],
         training_sizes=CONFIG["split"]["training_sizes"],
         train_on=CONFIG["filter"]["train_on"],
-        seed=lambda wildcards: settings_of(wildcards)["split_seed"],
+        seed=lambda wildcards: model_settings(CONFIG, wildcards.model).split_seed,
     log:
         "logs/split_dataset/{model}.log",
+    benchmark:
+        "benchmarks/rules/split_dataset/{model}.tsv"
     threads: 1
     resources:
         mem_mb=2000,

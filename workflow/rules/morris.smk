@@ -13,18 +13,17 @@ rule morris_screening:
             category="Morris screening",
         ),
     params:
-        settings=settings_of,
-        morris=CONFIG["morris"],
-        master_seed=CONFIG["seed"],
+        settings=settings_of(),
+        morris=morris_settings,
     log:
-        "logs/morris/{model}_{variant}.log",
+        "logs/morris_screening/{model}/{variant}.log",
     benchmark:
-        "benchmarks/rules/morris/{model}_{variant}.tsv"
-    threads: 2
+        "benchmarks/rules/morris_screening/{model}/{variant}.tsv"
+    threads: CONFIG["morris"]["threads"]
     resources:
         mem_mb=2000,
         runtime=30,
     conda:
-        "../../envs/metacirc.yaml"
+        CONDA_ENV
     script:
         "../scripts/morris_screening.py"

@@ -5,9 +5,11 @@ rule sample_design:
         design="results/{model}/design.parquet",
         metadata="results/{model}/design.json",
     params:
-        settings=settings_of,
+        settings=settings_of("base_samples", "second_order", "sampling_seed"),
     log:
         "logs/sample_design/{model}.log",
+    benchmark:
+        "benchmarks/rules/sample_design/{model}.tsv"
     threads: 1
     resources:
         mem_mb=1000,

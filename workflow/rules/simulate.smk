@@ -5,6 +5,8 @@ rule scatter_design:
         scatter.simulate("results/{{model}}/shards/{scatteritem}.design.parquet"),
     log:
         "logs/scatter_design/{model}.log",
+    benchmark:
+        "benchmarks/rules/scatter_design/{model}.tsv"
     threads: 1
     resources:
         mem_mb=1000,
@@ -22,7 +24,7 @@ rule simulate_shard:
     output:
         "results/{model}/shards/{scatteritem}.parquet",
     params:
-        settings=settings_of,
+        settings=settings_of(),
         batch_size=CONFIG["simulation"]["batch_size"],
     log:
         "logs/simulate_shard/{model}/{scatteritem}.log",
@@ -51,6 +53,8 @@ rule merge_shards:
         ),
     log:
         "logs/merge_shards/{model}.log",
+    benchmark:
+        "benchmarks/rules/merge_shards/{model}.tsv"
     threads: 1
     resources:
         mem_mb=2000,

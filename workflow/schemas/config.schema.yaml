@@ -13,8 +13,8 @@ properties:
   models:
     type: object
     description: >
-      The models of the study, by name, each with its own settings (missing ones take the
-      defaults of `sampling`, `simulation` and `filter`).
+      The models of the study, by name, each with its own settings (base_samples and
+      second_order default to those of `sampling`).
     propertyNames:
       enum: [perfusion, liver, pah]
     minProperties: 1
@@ -145,6 +145,12 @@ properties:
         type: integer
         minimum: 2
         default: 4
+      threads:
+        type: integer
+        minimum: 1
+        maximum: 256
+        default: 2
+        description: Threads of each Morris screening job.
       seed:
         type: [integer, "null"]
         default: null

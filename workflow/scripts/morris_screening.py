@@ -4,23 +4,21 @@ import dataclasses
 
 import numba
 from metacirc.analysis.morris import MorrisSettings, morris_screening
-from metacirc.config import build_model, derive_seed, settings_from_dict
+from metacirc.config import build_model, settings_from_dict
 from metacirc.io import write_table
 from metacirc.plots.morris import plot_morris_ranking
 from metacirc.rule_logging import log_to
 
 log = log_to(snakemake.log[0])
 numba.set_num_threads(snakemake.threads)
-morris, variant = snakemake.params.morris, snakemake.wildcards.variant
+variant = snakemake.wildcards.variant
 settings = dataclasses.replace(settings_from_dict(snakemake.params.settings), variant=variant)
-seed = morris["seed"]
-if seed is None:
-    seed = derive_seed(snakemake.params.master_seed, "morris", settings.name, variant)
-screening = MorrisSettings(trajectories=morris["trajectories"], levels=morris["levels"], seed=seed)
+screening = MorrisSettings(**snakemake.params.morris)
 result = morris_screening(build_model(settings), screening)
 log.info("%d of %d trajectories used; failed runs %s", result.trajectories_used,
          result.trajectories_total, result.dropped_reasons)
 write_table(result.table, snakemake.output.ranking)
 title = (f"Morris screening of {settings.name}/{variant}: {result.trajectories_used} of "
-         f"{result.trajectories_total} trajectories, {morris['levels']} levels, seed {seed}")
+         f"{result.trajectories_total} trajectories, {screening.levels} levels, "
+         f"seed {screening.seed}")
 plot_morris_ranking(result.table, snakemake.output.figure, title)

@@ -13,11 +13,19 @@ from metacirc.parameters import load_parameter_space
 MODEL_CONFIG_DIR = Path(__file__).resolve().parents[3] / "config" / "models"
 
 #: Model name -> (module, class). Modules load lazily, so one model's imports
-#: (numba, for instance) cost nothing to a study of another.
+#: (numba compilation, for instance) cost nothing to a study of another.
 REGISTRY: dict[str, tuple[str, str]] = {
     "perfusion": ("metacirc.models.perfusion", "PerfusionModel"),
     "liver": ("metacirc.models.liver", "LiverModel"),
     "pah": ("metacirc.models.pah", "PahModel"),
+}
+
+#: Model name -> its variants, first the default (the class's ``variants``, which a test
+#: checks), so that a study's variant is checked before any model is compiled.
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "perfusion": ("default",),
+    "liver": ("default",),
+    "pah": ("post", "pre"),
 }
 
 
@@ -42,4 +50,4 @@ def load_model(
     return cls(space, variant=variant)
 
 
-__all__ = ["MODEL_CONFIG_DIR", "REGISTRY", "Model", "load_model"]
+__all__ = ["MODEL_CONFIG_DIR", "REGISTRY", "VARIANTS", "Model", "load_model"]

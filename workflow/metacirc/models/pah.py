@@ -66,6 +66,7 @@ from metacirc.models import cycle_outputs as co
 from metacirc.models.base import (
     NON_FINITE,
     NOT_CONVERGED,
+    OK,
     Model,
     SimulationResult,
     ok_status,
@@ -646,7 +647,9 @@ class PahModel(Model):
                 )
         outputs = cycle_outputs(solution.observed)
         declared = {k: outputs[k] for k in OUTPUT_NAMES}
-        extras = {k: v for k, v in outputs.items() if k not in declared}
+        # physiological extras of a failed sample come from an unconverged beat: blank them
+        failed = status != OK
+        extras = {k: np.where(failed, np.nan, v) for k, v in outputs.items() if k not in declared}
         extras["cycles"] = solution.cycles.astype(float)
         extras["steps_per_cycle"] = solution.steps_per_cycle.astype(float)
         extras["stiffness_step"] = solution.stiffness_step

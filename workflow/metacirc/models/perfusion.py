@@ -53,6 +53,7 @@ from metacirc.models.base import (
     SimulationResult,
     ok_status,
 )
+from metacirc.models.components.vessels import MMHG_IN_DYN_CM2
 from metacirc.models.transport import (
     box_transfer,
     catmull_rom,
@@ -63,9 +64,6 @@ from metacirc.models.transport import (
     pulsatile_compartment,
 )
 from metacirc.parameters import ParameterSpace, ParameterSpaceError
-
-#: 1 mmHg in dyn/cm² (g/(cm·s²)).
-MMHG_IN_DYN_CM2 = 1333.22
 
 #: Samples per chunk of the batch; bounds memory (spectra are ``chunk × N/2`` complex).
 CHUNK = 1024

@@ -5,7 +5,7 @@ passive elastance E_B and active elastance E_A (mmHg/mL). The activation e(t) �
 rises as ½(1 − cos(πτ/T_C)) over the contraction time T_C after the onset t_C, falls as
 ½(1 + cos(πτ'/T_R)) over the relaxation time T_R, and is 0 otherwise; times are taken
 modulo the heart period T = 60/HR (s), so a relaxation may wrap into the next beat.
-Defaults (Regazzoni, fractions of T): see :data:`CHAMBER_DEFAULTS`.
+Default parameters (Regazzoni) live in the model files, e.g. ``config/models/liver.yaml``.
 """
 
 from __future__ import annotations
@@ -13,20 +13,6 @@ from __future__ import annotations
 import math
 
 import numba
-
-#: Default chamber parameters (Regazzoni et al. 2022): active and passive elastance
-#: (mmHg/mL), contraction and relaxation durations and onset (fractions of the period),
-#: unloaded volume (mL).
-CHAMBER_DEFAULTS: dict[str, dict[str, float]] = {
-    "la": {"e_active": 0.07, "e_passive": 0.09, "t_contraction": 0.17,
-           "t_relaxation": 0.17, "onset": 0.80, "v0_ml": 4.0},
-    "lv": {"e_active": 2.75, "e_passive": 0.08, "t_contraction": 0.34,
-           "t_relaxation": 0.17, "onset": 0.00, "v0_ml": 5.0},
-    "ra": {"e_active": 0.06, "e_passive": 0.07, "t_contraction": 0.17,
-           "t_relaxation": 0.17, "onset": 0.80, "v0_ml": 4.0},
-    "rv": {"e_active": 0.55, "e_passive": 0.05, "t_contraction": 0.34,
-           "t_relaxation": 0.17, "onset": 0.00, "v0_ml": 10.0},
-}
 
 
 @numba.njit(cache=True)
