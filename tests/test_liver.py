@@ -148,6 +148,22 @@ def test_defaults_reproduce_the_six_targets(model):
         3.0 * table.loc[0, "pre_liver_resistance_mmhg_s_per_ml"])  # right lobe: 2/3 removed
 
 
+def test_away_from_the_defaults_flows_and_pressure_drops_match_the_targets(model):
+    """Only the blood volume is calibrated (to CO), so P_VC is set by the heart; the targets'
+    flows and pressure drops are met everywhere, absolute pressures shift by P_VC − P_VC,m."""
+    table = model.simulate(pd.DataFrame(random_valid_inputs(model, 10, seed=11)))
+    ok = table[table["status"] == OK]
+    inputs = pd.DataFrame(random_valid_inputs(model, 10, seed=11)).loc[ok.index]
+    assert len(ok) == 10
+    for output in ("cardiac_output", "hepatic_artery_flow", "portal_vein_flow"):
+        np.testing.assert_allclose(ok[f"pre_{output}"], inputs[TARGETS[output]], rtol=2e-3)
+    offset = ok["pre_vena_cava_pressure"] - inputs["target_vena_cava_pressure"]
+    for output in ("mean_arterial_pressure", "portal_pressure"):
+        np.testing.assert_allclose(
+            ok[f"pre_{output}"] - offset, inputs[TARGETS[output]], rtol=2e-3, atol=0.02
+        )
+
+
 def test_one_more_beat_changes_no_output_beyond_the_tolerance(model):
     values = random_valid_inputs(model, 12, seed=7)
     pre, pre_params = model.preoperative(values)
