@@ -8,6 +8,9 @@ other samples of its batch.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -67,3 +70,19 @@ def test_failed_samples_carry_no_outputs(model):
     inputs.loc[1, model.sampled_inputs[0].name] = np.nan
     table = model.simulate(inputs)
     assert table.loc[1, model.space.output_columns].isna().all()
+
+
+def test_numba_cache_is_keyed_on_the_model_sources(tmp_path):
+    from metacirc.models import NUMBA_CACHE_DIR, source_digest
+    from numba.core import config
+
+    assert config.CACHE_DIR == NUMBA_CACHE_DIR
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        models = Path(load_model.__code__.co_filename).parent
+        assert NUMBA_CACHE_DIR.endswith(source_digest(models))
+    (tmp_path / "components").mkdir()
+    component = tmp_path / "components" / "valves.py"
+    component.write_text("def flow(dp): return dp\n")
+    before = source_digest(tmp_path)
+    component.write_text("def flow(dp): return 2 * dp\n")
+    assert source_digest(tmp_path) != before
