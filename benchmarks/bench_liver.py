@@ -65,20 +65,24 @@ def scipy_beats(y: np.ndarray, params: np.ndarray, beats: int, method: str) -> n
     return y
 
 
-def scipy_seconds_per_run(model, table: pd.DataFrame, batched: pd.DataFrame, count: int,
-                          method: str) -> float:
-    """Seconds per run of scipy doing the beats the batched solver did, on ``count`` runs."""
-    ok = batched.index[batched["status"] == "ok"][:count]
-    rows = table.loc[ok]
+def liver_problem(model, rows: pd.DataFrame):
+    """Inputs, pre- and post-operative parameter rows and initial states of ``rows``."""
     values = {k: rows[k].to_numpy() for k in rows}
     r_veins = model.settings["resistances_mmhg_s_per_ml"]["systemic_veins"]
     res = liver.target_resistances(values, r_veins)
     pre_params = liver.build_parameters(values, model.settings, res["liver"], res)
     post_params = pre_params.copy()
     liver.set_liver_resistance(post_params, liver.resected_liver_resistance(
-        pre_params[:, liver.P_R_LIVER], values["left_liver_volume"], values["right_liver_volume"],
-        model.settings["resection"]))
-    y0 = liver.initial_state(values, pre_params)
+        pre_params[:, liver.P_R_LIVER], values["left_liver_volume"],
+        values["right_liver_volume"], model.settings["resection"]))
+    return values, pre_params, post_params, liver.initial_state(values, pre_params)
+
+
+def scipy_seconds_per_run(model, table: pd.DataFrame, batched: pd.DataFrame, count: int,
+                          method: str) -> float:
+    """Seconds per run of scipy doing the beats the batched solver did, on ``count`` runs."""
+    ok = batched.index[batched["status"] == "ok"][:count]
+    _, pre_params, post_params, y0 = liver_problem(model, table.loc[ok])
     start = time.perf_counter()
     for j, index in enumerate(ok):
         y = scipy_beats(y0[j], pre_params[j], int(batched.loc[index, "pre_cycles"]), method)
@@ -112,16 +116,7 @@ def conventional_scipy(model, table: pd.DataFrame, batched: pd.DataFrame, count:
     portal pressure from the batched solver's.
     """
     ok = batched.index[batched["status"] == "ok"][:count]
-    rows = table.loc[ok]
-    values = {k: rows[k].to_numpy() for k in rows}
-    r_veins = model.settings["resistances_mmhg_s_per_ml"]["systemic_veins"]
-    res = liver.target_resistances(values, r_veins)
-    pre_params = liver.build_parameters(values, model.settings, res["liver"], res)
-    post_params = pre_params.copy()
-    liver.set_liver_resistance(post_params, liver.resected_liver_resistance(
-        pre_params[:, liver.P_R_LIVER], values["left_liver_volume"],
-        values["right_liver_volume"], model.settings["resection"]))
-    y0 = liver.initial_state(values, pre_params)
+    values, pre_params, post_params, y0 = liver_problem(model, table.loc[ok])
     calibration = liver.calibration_for(values, pre_params, model.settings)
     deviation = 0.0
     start = time.perf_counter()
