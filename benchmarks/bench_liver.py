@@ -38,12 +38,9 @@ from scipy.optimize import brentq
 sys.path.insert(0, str(Path(__file__).parent))
 from metacirc.models import cycle_outputs as co
 from metacirc.models import liver, load_model
+from metacirc.sampling import design_size
 from record import record
 from workload import sobol_inputs, time_batched
-
-#: Runs of a Saltelli design with N = 1024 base samples and 18 inputs, (2d + 2) N.
-SALTELLI_RUNS = (2 * 18 + 2) * 1024
-
 
 
 def scipy_beat(y: np.ndarray, params: np.ndarray, method: str, times=None):
@@ -152,6 +149,7 @@ def main() -> None:
     load_before = os.getloadavg()[0]
     model = load_model("liver")
     table = sobol_inputs(model, args.samples)
+    saltelli_runs = design_size(len(model.sampled_inputs), 1024, second_order=True)
     timing = time_batched(model, table)
     result, runs_per_s = timing.result, timing.runs_per_s
     single_runs_per_s = timing.runs_per_s_one_thread
@@ -170,7 +168,7 @@ def main() -> None:
         {
             "samples": args.samples,
             **timing.summary(),
-            "projected_saltelli_1024_s": round(SALTELLI_RUNS / runs_per_s, 1),
+            "projected_saltelli_1024_s": round(saltelli_runs / runs_per_s, 1),
             "mean_beats_per_run": round(float((result.loc[ok, "pre_cycles"]
                                                + result.loc[ok, "post_cycles"]).mean()), 2),
             "max_beats_per_run": int((result.loc[ok, "pre_cycles"]

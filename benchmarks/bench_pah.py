@@ -30,23 +30,13 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from SALib.sample import sobol
 from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).parent))
 from metacirc.models import load_model, pah
+from metacirc.sampling import design_size, saltelli_design
 from record import record
 from workload import time_batched
-
-#: Runs of the study's Saltelli design: (2d + 2)·N with d = 10, N = 1024.
-SALTELLI_RUNS = (2 * 10 + 2) * 1024
-
-
-def saltelli_design(model, base_samples: int, seed: int = 20240917) -> pd.DataFrame:
-    problem = model.space.salib_problem()
-    x = sobol.sample(problem, base_samples, calc_second_order=True, seed=seed)
-    return pd.DataFrame(x, columns=problem["names"])
-
 
 
 def full_values(model, rows: pd.DataFrame) -> dict[str, np.ndarray]:
@@ -89,7 +79,10 @@ def main() -> None:
 
     load_before = os.getloadavg()[0]
     model = load_model("pah")
-    table = saltelli_design(model, args.base_samples)
+    table = saltelli_design(model.space, args.base_samples, True, seed=20240917).drop(
+        columns="sample_id"
+    )
+    saltelli_runs = design_size(len(model.sampled_inputs), 1024, second_order=True)
     timing = time_batched(model, table)
     result, runs_per_s = timing.result, timing.runs_per_s
     single_runs_per_s = timing.runs_per_s_one_thread
@@ -105,7 +98,7 @@ def main() -> None:
             "runs": len(table),
             **timing.summary(),
             "target_runs_per_s": 75.0,
-            "projected_saltelli_1024_s": round(SALTELLI_RUNS / runs_per_s, 1),
+            "projected_saltelli_1024_s": round(saltelli_runs / runs_per_s, 1),
             "steps_per_cycle_counts": {str(int(k)): int(v) for k, v in
                                        result["steps_per_cycle"].value_counts().items()},
             "mean_beats_per_run": round(float(result["cycles"].mean()), 2),
@@ -118,7 +111,7 @@ def main() -> None:
             "speedup_vs_scipy_same_beats_one_thread": round(same_beats_s * single_runs_per_s,
                                                             1),
             "speedup_vs_scipy_reference": round(reference_s * runs_per_s, 1),
-            "scipy_same_beats_projected_saltelli_1024_s": round(SALTELLI_RUNS * same_beats_s, 1),
+            "scipy_same_beats_projected_saltelli_1024_s": round(saltelli_runs * same_beats_s, 1),
             "load_average_before": round(load_before, 2),
             "load_average_after": round(os.getloadavg()[0], 2),
         },
