@@ -33,6 +33,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from metacirc.cluster_resources import ResourceTable
 from slurm.cluster import LocalSlurm, SlurmUnavailableError, ensure_installed
 from workflow_copy import copy_workflow
 
@@ -215,6 +216,12 @@ def test_tiny_study_runs_through_sbatch(runs: dict[str, Run], cluster: LocalSlur
         names.add(job["JobName"])
         if rule != "simulate_shard":
             assert job["JobState"] == "COMPLETED", (jobid, rule, job)
+            # the request of workflow/resources.yaml (attempt 1) is what SLURM holds
+            table = ResourceTable.load(REPO / "workflow" / "resources.yaml")
+            request = table.request(rule, wildcards)  # wildcards: the model, for these rules
+            assert job["MinMemoryNode"] == f"{request.mem_mb}M", (rule, job)
+            hours, minutes = divmod(request.runtime_min, 60)
+            assert job["TimeLimit"] == f"{hours:02d}:{minutes:02d}:00", (rule, job)
     assert len(names) == 1  # one Snakemake run, one SLURM job name (the run's id)
 
 

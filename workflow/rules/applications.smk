@@ -42,8 +42,8 @@ rule sensitivity_analysis:
         "benchmarks/rules/sensitivity_analysis/{model}.tsv"
     threads: CONFIG["surrogates"]["threads"]
     resources:
-        mem_mb=grow(6000),
-        runtime=grow(30),
+        mem_mb=measured("sensitivity_analysis", "mem_mb"),
+        runtime=measured("sensitivity_analysis", "runtime"),
     conda:
         CONDA_ENV
     script:
@@ -125,8 +125,8 @@ rule inverse_problems:
         "benchmarks/rules/inverse_problems/{model}.tsv"
     threads: CONFIG["surrogates"]["threads"]
     resources:
-        mem_mb=grow(4000),
-        runtime=grow(30),
+        mem_mb=measured("inverse_problems", "mem_mb"),
+        runtime=measured("inverse_problems", "runtime"),
     conda:
         CONDA_ENV
     script:
@@ -154,8 +154,8 @@ rule patient_uq:
         "benchmarks/rules/patient_uq/uq.tsv"
     threads: UQ["threads"]
     resources:
-        mem_mb=grow(6000),
-        runtime=grow(60),
+        mem_mb=measured("patient_uq", "mem_mb"),
+        runtime=measured("patient_uq", "runtime"),
     conda:
         CONDA_ENV
     script:

@@ -4,6 +4,7 @@ import dataclasses
 import functools
 from pathlib import Path
 
+from metacirc.cluster_resources import ResourceTable, growing
 from metacirc.config import (
     ConfigError,
     check_models,
@@ -31,6 +32,20 @@ def grow(base):
 
     A job killed on a cluster for its memory or time limit is retried asking for more."""
     return lambda wildcards, attempt: base * attempt
+
+
+# Requests of the rules with a benchmark, measured on the default study (see
+# metacirc.cluster_resources for the margins and how to regenerate the table).
+RESOURCE_TABLE = ResourceTable.load(Path(workflow.basedir) / "workflow" / "resources.yaml")
+
+
+def measured(rule, resource, study_field=None):
+    """``mem_mb`` (MB) or ``runtime`` (minutes) of a job of ``rule``, from the measured
+    table, times the attempt. ``study_field`` (``"simulation.mem_mb"``) names a study
+    setting that replaces the table's request where the study gives it."""
+    section, _, name = (study_field or "").partition(".")
+    study_value = (config.get(section) or {}).get(name) if study_field else None
+    return growing(RESOURCE_TABLE, rule, resource, study_value)
 
 # What every job needs to build its model; rules add the fields they use, so that changing
 # a filter range, say, reruns the filter and not the simulations.

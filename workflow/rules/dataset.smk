@@ -25,8 +25,8 @@ rule filter_physiological:
         "benchmarks/rules/filter_physiological/{model}.tsv"
     threads: 1
     resources:
-        mem_mb=grow(2000),
-        runtime=grow(10),
+        mem_mb=measured("filter_physiological", "mem_mb"),
+        runtime=measured("filter_physiological", "runtime"),
     conda:
         CONDA_ENV
     script:
@@ -52,8 +52,8 @@ rule split_dataset:
         "benchmarks/rules/split_dataset/{model}.tsv"
     threads: 1
     resources:
-        mem_mb=grow(2000),
-        runtime=grow(10),
+        mem_mb=measured("split_dataset", "mem_mb"),
+        runtime=measured("split_dataset", "runtime"),
     conda:
         CONDA_ENV
     script:

@@ -21,8 +21,8 @@ rule morris_screening:
         "benchmarks/rules/morris_screening/{model}/{variant}.tsv"
     threads: CONFIG["morris"]["threads"]
     resources:
-        mem_mb=grow(2000),
-        runtime=grow(30),
+        mem_mb=measured("morris_screening", "mem_mb"),
+        runtime=measured("morris_screening", "runtime"),
     conda:
         CONDA_ENV
     script:

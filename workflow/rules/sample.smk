@@ -12,8 +12,8 @@ rule sample_design:
         "benchmarks/rules/sample_design/{model}.tsv"
     threads: 1
     resources:
-        mem_mb=grow(1000),
-        runtime=grow(10),
+        mem_mb=measured("sample_design", "mem_mb"),
+        runtime=measured("sample_design", "runtime"),
     conda:
         CONDA_ENV
     script:

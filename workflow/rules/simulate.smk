@@ -9,8 +9,8 @@ rule scatter_design:
         "benchmarks/rules/scatter_design/{model}.tsv"
     threads: 1
     resources:
-        mem_mb=grow(1000),
-        runtime=grow(10),
+        mem_mb=measured("scatter_design", "mem_mb"),
+        runtime=measured("scatter_design", "runtime"),
     conda:
         CONDA_ENV
     script:
@@ -32,8 +32,8 @@ rule simulate_shard:
         "benchmarks/rules/simulate_shard/{model}/{scatteritem}.tsv"
     threads: CONFIG["simulation"]["threads"]
     resources:
-        mem_mb=grow(CONFIG["simulation"]["mem_mb"]),
-        runtime=grow(CONFIG["simulation"]["runtime_min"]),
+        mem_mb=measured("simulate_shard", "mem_mb", "simulation.mem_mb"),
+        runtime=measured("simulate_shard", "runtime", "simulation.runtime_min"),
     conda:
         CONDA_ENV
     script:
@@ -57,8 +57,8 @@ rule merge_shards:
         "benchmarks/rules/merge_shards/{model}.tsv"
     threads: 1
     resources:
-        mem_mb=grow(2000),
-        runtime=grow(10),
+        mem_mb=measured("merge_shards", "mem_mb"),
+        runtime=measured("merge_shards", "runtime"),
     conda:
         CONDA_ENV
     script:

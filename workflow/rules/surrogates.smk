@@ -16,8 +16,8 @@ rule fit_surrogates:
         "benchmarks/rules/fit_surrogates/{model}/{method}.tsv"
     threads: CONFIG["surrogates"]["threads"]
     resources:
-        mem_mb=grow(CONFIG["surrogates"]["mem_mb"]),
-        runtime=grow(CONFIG["surrogates"]["runtime_min"]),
+        mem_mb=measured("fit_surrogates", "mem_mb", "surrogates.mem_mb"),
+        runtime=measured("fit_surrogates", "runtime", "surrogates.runtime_min"),
     conda:
         CONDA_ENV
     script:
@@ -62,8 +62,8 @@ rule assess_surrogates:
         "benchmarks/rules/assess_surrogates/{model}.tsv"
     threads: 1
     resources:
-        mem_mb=grow(2000),
-        runtime=grow(10),
+        mem_mb=measured("assess_surrogates", "mem_mb"),
+        runtime=measured("assess_surrogates", "runtime"),
     conda:
         CONDA_ENV
     script:
@@ -105,8 +105,8 @@ rule plot_signal_predictions:
         "benchmarks/rules/plot_signal_predictions/{model}.tsv"
     threads: 1
     resources:
-        mem_mb=grow(2000),
-        runtime=grow(10),
+        mem_mb=measured("plot_signal_predictions", "mem_mb"),
+        runtime=measured("plot_signal_predictions", "runtime"),
     conda:
         CONDA_ENV
     script:

@@ -16,13 +16,20 @@
 # `--slurm-status-command squeue`, or 2.8.0 never sees a job end and waits forever; squeue
 # must keep finished jobs 3 x 40 s, so the cluster's MinJobAge must be at least 120 s.
 #
-# Jobs: threads, mem_mb and runtime (minutes) come from the rules, and for the simulation
-# shards from the study config (`simulation: threads, mem_mb, runtime_min`), so the same study
-# asks for the same jobs everywhere. The light rules named by `localrules:` (scatter, merge,
-# plots, `all`) run on the login node, at most `local-cores` at a time. A job that fails
-# (killed over its memory or time limit, say) is resubmitted up to `retries` times with
-# `attempt` raised, and resources that grow with `attempt` ask for more then. Per-rule
-# overrides for a site, e.g. a long partition and more time for the shards:
+# Jobs: threads come from the rules and the study config. mem_mb and runtime (minutes) of
+# every rule with a `benchmark:` come from workflow/resources.yaml: the default study's
+# measured peak memory and wall time with a margin (python -m metacirc.cluster_resources
+# benchmarks/rules -o workflow/resources.yaml regenerates it after a full run). A study's
+# `simulation: mem_mb, runtime_min` and `surrogates: mem_mb, runtime_min`, where given,
+# replace the table for the shards and the fits (a study much larger than the default).
+# `snakemake -n --workflow-profile workflow/profiles/slurm` prints every job's resources:
+# what would be submitted. The light rules named by `localrules:` (scatter, merge, plots,
+# `all`) run on the login node, at most `local-cores` at a time. A job that fails (killed
+# over its memory or time limit, say) is resubmitted up to `retries` times with `attempt`
+# raised, and mem_mb and runtime are the attempt-1 request times `attempt` (x2, then x3).
+# Per-rule overrides for a site (a number replaces the growth with `attempt`; an expression
+# may use `attempt`, e.g. simulate_shard:mem_mb='8000*attempt'), e.g. a long partition and
+# more time for the shards:
 #   --set-resources simulate_shard:slurm_partition=long simulate_shard:runtime=240
 executor: slurm
 jobs: 100
