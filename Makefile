@@ -1,14 +1,16 @@
 # The two commands of the README:
-#   make run    - set up .venv if needed, run the default study (snakemake --cores 2), then
-#                 write its report (results/report.html)
+#   make run    - set up .venv if needed, run the default study (snakemake, with the profile
+#                 workflow/profiles/default: 2 cores), then write its report (results/report.html);
+#                 after a killed run it removes the stale lock first (see below) and reruns
+#                 the jobs that were cut short (the profile's rerun-incomplete)
 #   make test   - set up .venv if needed, then run the test suite
 # Other targets: make bench (benchmarks), make lint, make report.
 
 PYTHON ?= python3
-VENV := .venv
+VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-CORES ?= 2
+ARGS ?=
 
 .PHONY: run test bench lint report dry-run clean-results
 
@@ -19,13 +21,14 @@ $(STAMP): envs/requirements.lock.txt pyproject.toml
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
-# The workflow profile holds the local defaults (rerun-incomplete, logs of failed jobs);
-# Snakemake looks for it beside the Snakefile, so it is named here.
-PROFILE := --workflow-profile workflow/profiles/default
-
+# Snakemake loads the workflow profile profiles/default (a link to workflow/profiles/default:
+# 2 cores, rerun-incomplete, logs of failed jobs) by itself. More options: make run ARGS="--cores 8".
+# A run killed with kill -9 leaves its lock behind; metacirc.stale_lock removes it only when
+# no snakemake process or job is still at work in this directory (and stops make otherwise).
 run: $(STAMP)
-	$(BIN)/snakemake $(PROFILE) --cores $(CORES)
-	$(BIN)/snakemake $(PROFILE) --cores $(CORES) --report results/report.html
+	$(BIN)/python -m metacirc.stale_lock $(BIN)/snakemake
+	$(BIN)/snakemake $(ARGS)
+	$(BIN)/snakemake --report results/report.html
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
@@ -41,7 +44,7 @@ dry-run: $(STAMP)
 	$(BIN)/snakemake -n
 
 report: $(STAMP)
-	$(BIN)/snakemake $(PROFILE) --report results/report.html
+	$(BIN)/snakemake --report results/report.html
 
 clean-results:
 	rm -rf results logs benchmarks/rules

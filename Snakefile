@@ -2,9 +2,23 @@
 # This file is a table of contents; the rules live in workflow/rules, their logic in the
 # metacirc package (workflow/metacirc).
 
+import sys
+from pathlib import Path
+
 from snakemake.utils import min_version
 
 min_version("9.0")
+
+# The metacirc package of this checkout, for this file and every job: Snakemake hands this
+# process's sys.path on to each script job, so a job in the conda environment
+# (envs/metacirc.yaml, `--sdm conda`) imports the package without installing it.
+sys.path.insert(0, str(Path(workflow.basedir) / "workflow"))
+
+from metacirc.config import check_yaml_syntax  # noqa: E402
+
+# A YAML syntax error in the study config: its file, line and column, not Snakemake's
+# "not valid JSON or YAML".
+check_yaml_syntax("config/config.yaml")
 
 
 configfile: "config/config.yaml"

@@ -1,6 +1,9 @@
-# Conda environment for `snakemake --use-conda` (every rule names it). The same pins as
-# envs/requirements.txt; the README's commands use a virtual environment instead, since
-# the packages come from PyPI.
+# Conda environment of every rule (`conda:` in workflow/rules), built by `snakemake --sdm conda`.
+# Self-contained: Snakemake copies this file into .snakemake/conda/ before creating the
+# environment, so it may name no file beside it. The pip pins are exactly those of
+# envs/requirements.lock.txt, what `make` installs into .venv (tests/test_failures.py
+# checks that they agree). The metacirc package is not installed here: the Snakefile puts
+# this checkout's workflow/ on the path that Snakemake hands on to every script job.
 name: metacirc
 channels:
   - conda-forge
@@ -9,5 +12,108 @@ dependencies:
   - python=3.11
   - pip
   - pip:
-      - -r requirements.txt
-      - -e ..
+      - absl-py==2.5.1
+      - annotated-types==0.8.0
+      - argparse-dataclass==2.0.0
+      - astunparse==1.6.3
+      - attrs==26.1.0
+      - certifi==2026.10.19.post1
+      - charset-normalizer==3.5.3
+      - cloudpickle==3.1.3
+      - conda-inject==1.3.2
+      - ConfigArgParse==1.10.2
+      - connection_pool==0.0.3
+      - contourpy==1.3.3
+      - cycler==0.12.1
+      - dill==0.4.1
+      - docutils==0.22.4
+      - dpath==2.2.0
+      - fastjsonschema==2.22.3
+      - flatbuffers==25.12.19
+      - fonttools==4.69.1
+      - gast==0.7.0
+      - gitdb==4.0.12
+      - GitPython==3.2.1
+      - google-pasta==0.2.0
+      - greenlet==3.5.6
+      - grpcio==1.86.0
+      - h5py==3.14.0
+      - humanfriendly==10.1
+      - idna==3.22
+      - immutables==0.21
+      - iniconfig==2.3.1
+      - Jinja2==3.1.6
+      - joblib==1.6.0
+      - jsonschema==4.26.0
+      - jsonschema-specifications==2025.9.1
+      - jupyter_core==5.9.1
+      - keras==3.15.1
+      - kiwisolver==1.5.1
+      - libclang==18.1.1
+      - llvmlite==0.50.0
+      - markdown-it-py==4.3.0
+      - MarkupSafe==3.0.4
+      - matplotlib==3.11.2
+      - mdurl==0.1.2
+      - ml_dtypes==0.7.0
+      - multiprocess==0.70.19
+      - namex==0.1.0
+      - narwhals==2.31.0
+      - nbformat==5.11.1
+      - numba==0.68.1
+      - numpy==2.4.6
+      - openturns==1.27.post1
+      - opt_einsum==3.4.0
+      - optree==0.20.0
+      - packaging==25.0
+      - pandas==3.1.2
+      - pillow==13.0.0
+      - platformdirs==4.14.10
+      - pluggy==1.7.0
+      - protobuf==7.37.0
+      - psutil==7.2.2
+      - PuLP==3.3.2
+      - pyarrow==26.0.1
+      - pydantic==2.14.4
+      - pydantic_core==2.50.5
+      - Pygments==2.21.0
+      - pyparsing==3.3.3
+      - pytest==9.2.0
+      - python-dateutil==4.0.0
+      - PyYAML==6.0.4
+      - referencing==0.37.0
+      - requests==2.34.2
+      - rich==15.0.0
+      - rpds-py==2026.9.1
+      - ruff==0.17.7
+      - SALib==1.6.0
+      - scikit-learn==1.9.1
+      - scipy==1.17.1
+      - seaborn==0.13.2
+      - six==1.17.0
+      - smart_open==7.7.1
+      - smmap==5.0.3
+      - snakemake==9.27.1
+      - snakemake-executor-plugin-slurm==2.8.0
+      - snakemake-executor-plugin-slurm-jobstep==0.6.1
+      - snakemake-interface-common==1.23.0
+      - snakemake-interface-executor-plugins==9.4.0
+      - snakemake-interface-logger-plugins==2.1.0
+      - snakemake-interface-report-plugins==1.3.0
+      - snakemake-interface-scheduler-plugins==2.0.2
+      - snakemake-interface-storage-plugins==4.4.1
+      - SQLAlchemy==2.0.59
+      - sqlmodel==0.0.37
+      - tabulate==0.10.0
+      - tenacity==9.2.1
+      - tensorflow_cpu==2.21.0
+      - termcolor==3.4.0
+      - threadpoolctl==3.8.0
+      - throttler==1.2.3
+      - traitlets==5.16.1
+      - typing-inspection==0.4.5
+      - typing_extensions==4.16.0
+      - tzdata==2026.6
+      - urllib3==2.8.0
+      - wrapt==2.5.2
+      - yte==1.9.4

@@ -9,6 +9,8 @@ and the model's own overrides, so that rules read one settled value.
 from __future__ import annotations
 
 import copy
+import json
+import sys
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,6 +60,93 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         raise ConfigError("invalid study configuration:\n  " + "\n  ".join(lines))
     _fill_defaults(config, schema)
     return config
+
+
+def check_yaml_syntax(path: str | Path) -> None:
+    """Check that the study config file ``path`` parses as YAML (or JSON).
+
+    A syntax error is a :class:`ConfigError` naming the file, the line and the column
+    (Snakemake's own loader says only that the file is not valid JSON or YAML). Only the
+    syntax is checked; the values are :func:`validate_config`'s. A missing file is left to
+    Snakemake.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return
+    text = path.read_text(encoding="utf-8")
+    try:
+        json.loads(text)  # Snakemake reads a JSON config first
+        return
+    except ValueError:
+        pass
+    try:
+        for _ in yaml.compose_all(text, Loader=yaml.SafeLoader):
+            pass
+    except yaml.MarkedYAMLError as error:
+        raise ConfigError(_yaml_error_message(path, error)) from None
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path}: not valid YAML: {error}") from None
+
+
+def _yaml_error_message(path: Path, error: yaml.MarkedYAMLError) -> str:
+    """``FILE, line L, column C: not valid YAML: PROBLEM (CONTEXT at line L', column C')``."""
+    mark = error.problem_mark or error.context_mark
+    where = f"{path}, line {mark.line + 1}, column {mark.column + 1}" if mark else str(path)
+    message = f"{where}: not valid YAML: {error.problem or error.context}"
+    if error.context and error.problem and error.context_mark:
+        context = error.context_mark
+        message += f" ({error.context} at line {context.line + 1}, column {context.column + 1})"
+    if "'\\t'" in message:
+        message += "; YAML indents with spaces, not tabs"
+    return message
+
+
+def check_study_runs_something(config: dict[str, Any]) -> None:
+    """A validated study must run something: an enabled entry of ``models`` or Morris'
+    screening. A study with every entry ``enabled: false`` is a :class:`ConfigError`."""
+    if enabled_models(config) or config["morris"]["enabled"]:
+        return
+    raise ConfigError(
+        f"config field models: every entry has enabled: false ({sorted(config['models'])}) "
+        f"and morris.enabled is false, so the study would run nothing; enable an entry "
+        f"(remove its enabled: false) or the Morris screening"
+    )
+
+
+def check_shards(config: dict[str, Any], shards: int) -> list[str]:
+    """Check the number of simulation shards of a validated study; return warnings.
+
+    ``shards`` is the count in force: ``simulation.shards``, or Snakemake's
+    ``--set-scatter simulate=K``. Fewer than one shard is a :class:`ConfigError` (nothing
+    would be simulated); more shards than an entry has runs is a warning naming the entry,
+    since the extra shard jobs are empty.
+    """
+    from metacirc.parameters import load_parameter_space
+    from metacirc.sampling import design_size
+
+    configured = config["simulation"]["shards"]
+    origin = (
+        "config field simulation.shards" if shards == configured
+        else f"--set-scatter simulate={shards} (config field simulation.shards is {configured})"
+    )
+    if shards < 1:
+        raise ConfigError(
+            f"{origin}: {shards} simulation shards would simulate nothing; "
+            f"give at least 1 (at most the number of runs of each study entry)"
+        )
+    warnings = []
+    for key in enabled_models(config):
+        settings = model_settings(config, key)
+        space = load_parameter_space(space_file_of(config, key))
+        runs = design_size(len(space.sampled_inputs), settings.base_samples,
+                           settings.second_order)
+        if shards > runs:
+            warnings.append(
+                f"{origin}: {shards} shards for the {runs} runs of study entry {key}, so "
+                f"{shards - runs} of its shard jobs will be empty; {runs} shards or fewer "
+                f"would do"
+            )
+    return warnings
 
 
 def derive_seed(seed: int, *labels: str) -> int:
@@ -206,3 +295,25 @@ def build_model(settings: ModelSettings):  # -> metacirc.models.Model (lazy impo
 def settings_from_dict(data: dict[str, Any]) -> ModelSettings:
     """Rebuild :class:`ModelSettings` from its ``dataclasses.asdict`` form (rule params)."""
     return ModelSettings(**data)
+
+
+def main(paths: list[str]) -> int:
+    """``python -m metacirc.config FILE...``: check study config files (their YAML syntax,
+    with line and column, then the schema); print each file's problems; exit status 1 if
+    any."""
+    failed = 0
+    for path in paths:
+        try:
+            check_yaml_syntax(path)
+            with open(path, encoding="utf-8") as handle:
+                validate_config(yaml.safe_load(handle))
+        except (ConfigError, OSError) as error:
+            failed += 1
+            print(f"{path}: {error}" if isinstance(error, OSError) else error, file=sys.stderr)
+        else:
+            print(f"{path}: valid study config")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

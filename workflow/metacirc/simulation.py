@@ -19,7 +19,7 @@ import time
 import numpy as np
 import pandas as pd
 
-from metacirc.models.base import Model
+from metacirc.models.base import Model, require_numbers
 from metacirc.parameters import ParameterSpaceError
 
 SIMULATION_ERROR = "simulation_error"
@@ -77,11 +77,15 @@ def simulate_design(
     """Simulate every row of ``design`` (``sample_id`` plus input columns).
 
     Returns ``design`` joined with the model's output columns, extra columns, ``status``
-    and ``reason``, in the row order of ``design``.
+    and ``reason``, in the row order of ``design``. An input value that is not a number (a
+    string) is a ``ParameterSpaceError`` naming its column and ``sample_id``, raised before
+    any sample runs.
     """
     if batch_size < 1:
         raise ValueError(f"batch_size must be a positive integer, got {batch_size}")
     inputs = design.drop(columns=["sample_id"])
+    # a value that is no number fails the shard before any batch runs, naming its sample
+    require_numbers(model.space, inputs.set_axis(design["sample_id"].to_numpy()), "sample_id")
     parts = []
     start = time.perf_counter()
     for first in range(0, len(design), batch_size):

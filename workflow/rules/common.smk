@@ -8,6 +8,8 @@ from metacirc.cluster_resources import ResourceTable, growing
 from metacirc.config import (
     ConfigError,
     check_models,
+    check_shards,
+    check_study_runs_something,
     check_surrogates,
     derive_seed,
     enabled_models,
@@ -22,6 +24,7 @@ from metacirc.config import (
 CONFIG = validate_config(config)
 check_models(CONFIG)
 check_surrogates(CONFIG)
+check_study_runs_something(CONFIG)
 MODELS = enabled_models(CONFIG)
 SWEPT_METHODS = {model: surrogate_methods(CONFIG, model) for model in MODELS}
 CONDA_ENV = "../../envs/metacirc.yaml"
@@ -54,6 +57,12 @@ MODEL_FIELDS = ("name", "variant", "space_file", "options")
 
 scattergather:
     simulate=CONFIG["simulation"]["shards"],
+
+
+# The shard count in force (`--set-scatter simulate=K` replaces simulation.shards): none is
+# an error, more than an entry's runs a warning.
+for warning in check_shards(CONFIG, len(scatter.simulate("{scatteritem}"))):
+    logger.warning(f"Warning: {warning}")
 
 
 wildcard_constraints:

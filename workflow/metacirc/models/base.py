@@ -11,12 +11,18 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 import pandas as pd
 
-from metacirc.parameters import Output, Parameter, ParameterSpace, full_inputs
+from metacirc.parameters import (
+    Output,
+    Parameter,
+    ParameterSpace,
+    ParameterSpaceError,
+    full_inputs,
+)
 
 OK = "ok"
 INVALID_INPUT = "invalid_input"
@@ -46,6 +52,35 @@ class SimulationResult:
 def ok_status(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Arrays of ``n`` ``ok`` statuses and empty reasons, to be filled in by a model."""
     return np.full(n, OK, dtype=object), np.full(n, "", dtype=object)
+
+
+def require_numbers(space: ParameterSpace, table: Any, row_label: str = "row") -> None:
+    """Check that each input column of ``table`` holds numbers (strings such as ``"1.5"``
+    convert); a :class:`ParameterSpaceError` names the column, its first value that is not a
+    number and that value's row (its index label, called ``row_label``)."""
+    for column in table.keys():
+        if column not in space.input_names:
+            continue  # full_inputs names unknown columns
+        try:
+            np.asarray(table[column], dtype=float)
+        except (TypeError, ValueError):
+            for row, value in pd.Series(table[column]).items():
+                try:
+                    float(value)
+                except (TypeError, ValueError):
+                    raise ParameterSpaceError(
+                        f"{space.name}: input column {column!r} holds {value!r} in "
+                        f"{row_label} {row!r}, which is not a number"
+                    ) from None
+            raise
+
+
+def invalid_input_reason(parameter: Parameter, value: float) -> str:
+    """Why ``value`` of an input is rejected: not a number (NaN), or outside its bounds."""
+    bounds = f"[{parameter.low}, {parameter.high}] {parameter.unit}"
+    if np.isnan(value):
+        return f"input {parameter.name}=nan is not a number; allowed are {bounds}"
+    return f"input {parameter.name}={value!r} outside its bounds {bounds}"
 
 
 class Model(ABC):
@@ -90,9 +125,12 @@ class Model(ABC):
 
         Columns of ``inputs`` must be input names of the model (an unknown name is a
         ``ParameterSpaceError`` naming it). A row with a NaN or an out-of-bounds value gets
-        status ``invalid_input`` and a reason naming the input, its value and its bounds.
-        The result has the index of ``inputs``.
+        status ``invalid_input`` and a reason naming the input, its value and its bounds; a
+        value that is no number at all (a string such as ``"abc"``) is a
+        ``ParameterSpaceError`` naming its column and row. The result has the index of
+        ``inputs``.
         """
+        require_numbers(self.space, inputs)
         values = full_inputs(self.space, inputs)
         n = len(next(iter(values.values())))
         status, reason = ok_status(n)
@@ -101,9 +139,7 @@ class Model(ABC):
             bad = ~np.isfinite(v) | (v < p.low) | (v > p.high)
             for i in np.flatnonzero(bad & (status == OK)):
                 status[i] = INVALID_INPUT
-                reason[i] = (
-                    f"input {p.name}={v[i]!r} outside its bounds [{p.low}, {p.high}] {p.unit}"
-                )
+                reason[i] = invalid_input_reason(p, float(v[i]))
         valid = np.flatnonzero(status == OK)
         columns: dict[str, np.ndarray] = {c: np.full(n, np.nan) for c in self.space.output_columns}
         extra_columns: dict[str, np.ndarray] = {}
