@@ -28,7 +28,7 @@ sampling:
 simulation:
   shards: 4              # jobs per model; --set-scatter simulate=K overrides
   threads: 1             # threads per shard
-  batch_size: 2048       # samples simulated together (progress is logged per batch)
+  batch_size: 2048       # samples simulated together (memory; results and reruns do not depend on it)
 
 filter:
   train_on: physiological   # physiological | converged

@@ -99,6 +99,21 @@ def test_derived_seeds_are_stable_and_distinct():
         ({"models": {"pah": {"variant": "during"}}}, "models.pah.variant", "'post', 'pre'"),
         ({"models": {"liver": {"options": {"resektion": "left"}}}}, "models.liver", "resection"),
         (
+            {"models": {"liver": {"options": {"resection": "middle"}}}},
+            "models.liver.options.resection: 'middle'",
+            "right or left",
+        ),
+        (
+            {"models": {"perfusion": {"options": {"dose_mg": "abc"}}}},
+            "models.perfusion.options.dose_mg: 'abc'",
+            "a number > 0 (mg)",
+        ),
+        (
+            {"models": {"perfusion": {"options": {"window_end_s": -5}}}},
+            "models.perfusion.options.window_end_s: -5",
+            "a number > 0 (s)",
+        ),
+        (
             {"models": {"liver": {"filter_ranges": {"portal_presure": [3, 30]}}}},
             "models.liver",
             "portal_pressure",

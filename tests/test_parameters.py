@@ -105,7 +105,7 @@ def test_missing_file_is_named(tmp_path):
 def test_option_and_range_overrides_are_checked():
     space = parse_parameter_space(VALID, "toy.yaml")
     assert space.with_options({"lobe": "left"}).options == {"lobe": "left"}
-    with pytest.raises(ParameterSpaceError, match=r"unknown option\(s\) \['lob'\]"):
+    with pytest.raises(ParameterSpaceError, match=r"unknown key\(s\) \['lob'\]"):
         space.with_options({"lob": "left"})
     assert space.with_ranges({"pressure": [70, 110]}).outputs[0].physiological_range == (70, 110)
     with pytest.raises(ParameterSpaceError, match="unknown output"):
@@ -118,3 +118,18 @@ def test_full_inputs_fills_defaults_and_rejects_unknown_columns():
     np.testing.assert_array_equal(values["resistance"], [1.0, 1.0])
     with pytest.raises(ParameterSpaceError, match=r"unknown input column\(s\) \['hr'\]"):
         full_inputs(space, pd.DataFrame({"hr": [60.0]}))
+
+
+def test_a_file_that_names_a_model_is_checked_against_its_inputs(write_space):
+    from metacirc.models.interfaces import INTERFACES
+
+    data = copy.deepcopy(VALID)
+    data["name"] = "perfusion"
+    with pytest.raises(ParameterSpaceError) as error:
+        load_parameter_space(write_space(data, name="named.yaml"))
+    message = str(error.value)
+    assert "named.yaml: inputs do not fit the perfusion model" in message
+    assert "unknown resistance;" in message  # heart_rate is an input of Model 3
+    assert "named.yaml: outputs do not fit the perfusion model" in message
+    for name in INTERFACES["perfusion"].outputs:
+        assert name in message

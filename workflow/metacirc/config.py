@@ -214,45 +214,82 @@ def space_file_of(config: dict[str, Any], name: str) -> str:
 
 
 def check_models(config: dict[str, Any]) -> None:
-    """Check what the schema cannot: each model's variant, option keys and filter ranges.
+    """Check what the schema cannot: each entry's model and variant, its parameter-space
+    file against the model's inputs and outputs, its option keys and values, and its
+    filter ranges.
 
-    Reads the parameter-space files only (no model is compiled), so that a misspelt
-    option or output name fails before any job runs, naming the config field.
+    Reads the parameter-space files only (no model is compiled, no numba function is
+    called), so that a misspelt option, a bad option value or a file that does not fit
+    its model fails before any job runs. Raises :class:`ConfigError` listing every
+    problem, each naming its config field (or file) and what is allowed.
     """
     from metacirc.models import REGISTRY, VARIANTS
+    from metacirc.models.options import OptionError
     from metacirc.parameters import ParameterSpaceError, load_parameter_space
 
+    errors: list[str] = []
     morris = config["morris"]
-    studied = enabled_models(config)
-    for key in studied:
-        if model_of(config, key) not in REGISTRY:
-            raise ConfigError(
+    studied = []
+    for key in enabled_models(config):
+        if model_of(config, key) in REGISTRY:
+            studied.append(key)
+        else:
+            errors.append(
                 f"config field models.{key}.model: {key!r} is not a model name, so the entry "
                 f"must say which model it is; allowed models are {sorted(REGISTRY)}"
             )
     checks = [
-        (model_of(config, key), model_settings(config, key).variant, f"models.{key}.variant")
+        (model_of(config, key), model_settings(config, key).variant, f"models.{key}.variant",
+         key)
         for key in studied
     ]
     if morris["enabled"]:
         checks += [
-            (morris["model"], variant, f"morris.variants[{k}]")
+            (morris["model"], variant, f"morris.variants[{k}]", morris["model"])
             for k, variant in enumerate(morris["variants"])
         ]
-    for name, variant, field_name in checks:
+    checked: set[str] = set()
+    for name, variant, field_name, key in checks:
         allowed = VARIANTS[name]
         if variant is not None and variant not in allowed:
-            raise ConfigError(
+            errors.append(
                 f"config field {field_name}: model {name!r} has no variant {variant!r}; "
                 f"allowed variants are {list(allowed)}"
             )
-        key = field_name.split(".")[1] if field_name.startswith("models.") else name
+        if key in checked:
+            continue
+        checked.add(key)
         settings = model_settings(config, key)
+        own_file = config["models"].get(key, {}).get("space_file")
         try:
             space = load_parameter_space(space_file_of(config, key))
-            space.with_options(settings.options).with_ranges(settings.filter_ranges)
         except ParameterSpaceError as error:
-            raise ConfigError(f"config field models.{key}: {error}") from error
+            errors.append(f"config field models.{key}{'.space_file' if own_file else ''}: "
+                          f"{error}")
+            continue
+        try:
+            space = space.with_options(settings.options, f"config field models.{key}.options")
+        except OptionError as error:
+            errors.extend(error.problems)
+        try:
+            space.with_ranges(settings.filter_ranges)
+        except ParameterSpaceError as error:
+            errors.append(f"config field models.{key}.filter_ranges: {error}")
+    if errors:
+        raise ConfigError("invalid study configuration:\n  " + "\n  ".join(errors))
+
+
+def simulation_batch_size(config: dict[str, Any]) -> int:
+    """``simulation.batch_size`` of a study config (raw or validated; the schema's default
+    when unset): the samples simulated together in every simulation and Morris job.
+
+    A performance knob only: results do not depend on it, so rules read it from the config
+    in their scripts, not from ``params:`` (a params change makes Snakemake rerun a job).
+    """
+    simulation = (config or {}).get("simulation") or {}
+    if "batch_size" in simulation:
+        return int(simulation["batch_size"])
+    return int(_schema()["properties"]["simulation"]["properties"]["batch_size"]["default"])
 
 
 def surrogate_methods(config: dict[str, Any], name: str) -> list[str]:

@@ -17,6 +17,10 @@ from typing import Any
 import numpy as np
 import yaml
 
+#: libyaml's safe loader where PyYAML has it (the same documents, about 8 times faster: a
+#: study's files are read again at every Snakemake job's parse), else the pure-Python one.
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 
 class ParameterSpaceError(ValueError):
     """A parameter-space file or an input table breaks the rules of its model."""
@@ -111,17 +115,27 @@ class ParameterSpace:
             "bounds": [[p.low, p.high] for p in chosen],
         }
 
-    def with_options(self, overrides: dict[str, Any] | None) -> ParameterSpace:
-        """A copy whose options are updated by ``overrides``; unknown keys are an error."""
-        if not overrides:
+    def with_options(
+        self, overrides: dict[str, Any] | None, where: str | None = None
+    ) -> ParameterSpace:
+        """A copy whose options are settled: for a model of the workflow, the shipped
+        file's options completed by this file's and then by ``overrides``, key by key at
+        every level, and every value checked (:func:`metacirc.models.options.settle_options`);
+        for any other space, this file's options completed by ``overrides``.
+
+        ``where`` names the overrides in errors (``"config field models.<entry>.options"``).
+        An unknown key or a bad value is an ``OptionError`` (a :class:`ParameterSpaceError`)
+        naming its origin, key path and what is allowed.
+        """
+        from metacirc.models.interfaces import INTERFACES
+        from metacirc.models.options import complete_options, settle_options
+
+        if self.name in INTERFACES:
+            merged = settle_options(self.name, self.options, self.source, overrides, where)
+        elif overrides:
+            merged = complete_options(self.options, overrides, where or "options overrides")
+        else:
             return self
-        unknown = sorted(set(overrides) - set(self.options))
-        if unknown:
-            raise ParameterSpaceError(
-                f"{self.source}: unknown option(s) {unknown}; "
-                f"allowed options are {sorted(self.options)}"
-            )
-        merged = {**self.options, **overrides}
         return ParameterSpace(self.name, self.title, self.inputs, self.outputs, merged, self.source)
 
     def with_ranges(self, ranges: dict[str, list[float | None]] | None) -> ParameterSpace:
@@ -267,9 +281,15 @@ def parse_parameter_space(data: Any, source: str = "<memory>") -> ParameterSpace
         raise ParameterSpaceError(
             f"{source}: unknown top-level field(s) {extra}; allowed are {sorted(allowed)}"
         )
-    return ParameterSpace(
+    space = ParameterSpace(
         name, str(data.get("title", name)), inputs, outputs, dict(options), source
     )
+    from metacirc.models.interfaces import interface_problems
+
+    problems = interface_problems(space)
+    if problems:
+        raise ParameterSpaceError("\n  ".join(f"{source}: {problem}" for problem in problems))
+    return space
 
 
 def load_parameter_space(path: str | Path) -> ParameterSpace:
@@ -278,7 +298,7 @@ def load_parameter_space(path: str | Path) -> ParameterSpace:
     if not path.is_file():
         raise ParameterSpaceError(f"parameter-space file {path} does not exist")
     with path.open() as handle:
-        data = yaml.safe_load(handle)
+        data = yaml.load(handle, Loader=SAFE_LOADER)
     return parse_parameter_space(data, str(path))
 
 

@@ -24,8 +24,9 @@ rule simulate_shard:
     output:
         "results/{model}/shards/{scatteritem}.parquet",
     params:
+        # simulation.batch_size is no param: the script reads it from the config, so that
+        # changing it (results do not depend on it) reruns nothing
         settings=settings_of(),
-        batch_size=CONFIG["simulation"]["batch_size"],
     log:
         "logs/simulate_shard/{model}/{scatteritem}.log",
     benchmark:

@@ -39,7 +39,11 @@ properties:
           description: Parameter-space file; default config/models/<model>.yaml.
         options:
           type: object
-          description: Overrides of the `options` of the parameter-space file.
+          description: >
+            Overrides of the `options` of the parameter-space file, merged key by key at
+            every level (`{solver: {max_cycles: 80}}` keeps the other solver settings);
+            the keys and their defaults are those of config/models/<model>.yaml. An unknown
+            key or a value the model cannot run with fails `snakemake -n`, naming it.
         base_samples:
           $ref: "#/$defs/base_samples"
         second_order:
@@ -92,7 +96,12 @@ properties:
         type: integer
         minimum: 1
         default: 2048
-        description: Samples simulated together inside a shard (progress is logged per batch).
+        description: >
+          The one batching knob: samples simulated together, in every simulation shard and
+          Morris screening job (the models do not batch on their own). It bounds memory
+          (peak growth measured at about 50 kB per sample for Models 2 and 3, 85 kB for
+          Model 1: 100 to 170 MB at 2048) and sets how often progress is logged. A performance setting only: results are the same bit for bit
+          whatever its value, and changing it reruns no job.
       mem_mb:
         type: integer
         minimum: 100

@@ -44,16 +44,16 @@ COLUMNS = ("output", "parameter", "sampled", "mu_star", "mu_star_conf", "sigma",
 class MorrisSettings:
     """Design and analysis settings: trajectories r, levels p, seed, parameters.
 
-    ``parameters`` None means every input of the model. ``batch_size`` runs are simulated
-    together (results do not depend on it). ``num_resamples`` bootstrap resamples give
-    ``mu_star_conf`` at ``conf_level``.
+    ``parameters`` None means every input of the model. ``num_resamples`` bootstrap
+    resamples give ``mu_star_conf`` at ``conf_level``. (How many runs are simulated
+    together is no setting of the screening: it is the study's one batching knob,
+    ``simulation.batch_size``, passed to :func:`morris_screening`.)
     """
 
     trajectories: int = 20
     levels: int = 4
     seed: int = 0
     parameters: tuple[str, ...] | None = None
-    batch_size: int = 2048
     num_resamples: int = 1000
     conf_level: float = 0.95
 
@@ -62,8 +62,6 @@ class MorrisSettings:
             raise ValueError(f"Morris trajectories must be >= 2, got {self.trajectories}")
         if self.levels < 2:
             raise ValueError(f"Morris levels must be >= 2, got {self.levels}")
-        if self.batch_size < 1:
-            raise ValueError(f"Morris batch_size must be >= 1, got {self.batch_size}")
 
 
 @dataclass
@@ -98,6 +96,8 @@ def morris_design(model: Model, settings: MorrisSettings) -> tuple[dict, pd.Data
 
 
 def _simulate(model: Model, design: pd.DataFrame, batch_size: int) -> pd.DataFrame:
+    if batch_size < 1:
+        raise ValueError(f"Morris: batch_size must be >= 1, got {batch_size}")
     parts = []
     for start in range(0, len(design), batch_size):
         block = design.iloc[start:start + batch_size]
@@ -167,11 +167,15 @@ def analyse(
     return table[list(COLUMNS)].reset_index(drop=True), used
 
 
-def morris_screening(model: Model, settings: MorrisSettings | None = None) -> MorrisResult:
+def morris_screening(
+    model: Model, settings: MorrisSettings | None = None, batch_size: int = 2048
+) -> MorrisResult:
     """Morris screening of ``model`` (one variant): design, simulation, ranking.
 
-    Never fails on failed runs (they drop their trajectory, see the module docstring);
-    raises ``ValueError`` when fewer than two trajectories are complete.
+    ``batch_size`` runs are simulated together (the study's ``simulation.batch_size``);
+    results do not depend on it. Never fails on failed runs (they drop their trajectory,
+    see the module docstring); raises ``ValueError`` when fewer than two trajectories are
+    complete.
     """
     settings = settings or MorrisSettings()
     problem, design = morris_design(model, settings)
@@ -179,7 +183,7 @@ def morris_screening(model: Model, settings: MorrisSettings | None = None) -> Mo
     log.info("Morris %s/%s: %d parameters, %d trajectories, %d levels, %d runs, seed %d",
              model.name, model.variant, problem["num_vars"], settings.trajectories,
              settings.levels, len(design), settings.seed)
-    results = _simulate(model, design, settings.batch_size)
+    results = _simulate(model, design, batch_size)
     failed = results["status"] != OK
     reasons = results.loc[failed, "status"].value_counts().to_dict()
     table, used = analyse(model, problem, design, results, settings)

@@ -245,23 +245,12 @@ def merged_options(options: dict[str, Any]) -> dict[str, Any]:
     """``options`` completed, key by key at every level, from :func:`shipped_options`.
 
     An override of a nested option (``{"solver": {"max_cycles": 80}}``) keeps the other
-    sub-keys. Unknown keys at any level are an error naming the key and the allowed ones.
+    sub-keys. Unknown keys at any level are an error naming the key and the allowed ones
+    (:func:`metacirc.models.options.complete_options`, shared by the three models).
     """
+    from metacirc.models.options import complete_options
 
-    def merge(default: Any, given: Any, where: str) -> Any:
-        if isinstance(default, dict):
-            if not isinstance(given, dict):
-                raise ValueError(f"liver option {where} must be a mapping, got {given!r}")
-            unknown = sorted(set(given) - set(default))
-            if unknown:
-                raise ValueError(
-                    f"liver option {where}: unknown key(s) {unknown}; allowed are "
-                    f"{sorted(default)}"
-                )
-            return {k: merge(v, given.get(k, v), f"{where}.{k}") for k, v in default.items()}
-        return given
-
-    return merge(shipped_options(), options, "options")
+    return complete_options(shipped_options(), options, "liver options")
 
 
 def resected_liver_resistance(
@@ -537,33 +526,12 @@ def cycle_values(observed: np.ndarray, params: np.ndarray) -> dict[str, np.ndarr
 
 
 def check_settings(settings: dict[str, Any]) -> None:
-    """Reject option values the model cannot run with, naming the option and the rule."""
-    resected_liver_resistance(np.ones(1), np.ones(1), np.ones(1), settings["resection"])
-    positive = [
-        *(f"compliances_ml_per_mmhg.{k}" for k in settings["compliances_ml_per_mmhg"]),
-        *(f"resistances_mmhg_s_per_ml.{k}" for k in settings["resistances_mmhg_s_per_ml"]),
-        "valves.r_min", "valves.r_max", "valves.steepness_per_mmhg", "solver.batch_size",
-        "solver.max_steps_per_cycle",
-        *(f"chambers.{c}.{k}" for c in CHAMBERS for k in ("t_contraction", "t_relaxation")),
-    ]
-    for key in positive:
-        section, *rest = key.split(".")
-        value = settings[section]
-        for part in rest:
-            value = value[part]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-            raise ValueError(f"liver option {key} must be a positive number, got {value!r}")
-    for chamber in CHAMBERS:
-        timing = settings["chambers"][chamber]
-        if timing["t_contraction"] + timing["t_relaxation"] > 1.0 or not (
-            0.0 <= timing["onset"] < 1.0
-        ):
-            raise ValueError(
-                f"liver option chambers.{chamber}: onset must lie in [0, 1) and "
-                "t_contraction + t_relaxation must not exceed 1 (fractions of the period)"
-            )
-    if not settings["valves"]["r_min"] < settings["valves"]["r_max"]:
-        raise ValueError("liver option valves: r_min must be below r_max")
+    """Reject option values the model cannot run with, naming the option and the rule
+    (:func:`metacirc.models.option_checks.liver_problems`, also run on the study config at
+    parse time)."""
+    from metacirc.models.options import check_options
+
+    check_options("liver", settings, "liver options")
 
 
 def periodic_options(settings: dict[str, Any]) -> PeriodicOptions:

@@ -79,72 +79,16 @@ from metacirc.models.components.fibre import (
 )
 from metacirc.models.components.valves import VALVE_R_MAX, VALVE_STEEPNESS, valve_flow
 from metacirc.models.components.vessels import MMHG_IN_DYN_CM2, quadratic_resistance_flow
+from metacirc.models.interfaces import PAH
+from metacirc.models.option_checks import SHUNT_ORIGINS
+from metacirc.models.options import settle_options
 from metacirc.models.solver import PeriodicOptions, model_function, solve_periodic
 
 # --------------------------------------------------------------------------------------
-# Inputs: every parameter of the model, in the order of the parameter row. The names are
-# those of config/models/pah.yaml (checked when the model is built).
+# Inputs: every parameter of the model, in the order of the parameter row, declared in
+# metacirc.models.interfaces (config/models/pah.yaml is checked against them when read).
 # --------------------------------------------------------------------------------------
-INPUT_NAMES: tuple[str, ...] = (
-    # The ten metamodel inputs (sampled).
-    "pulmonary_vascular_resistance",
-    "systemic_vascular_resistance",
-    "shunt_diameter",
-    "shunt_loss_coefficient",
-    "ventricular_max_active_stress",
-    "rv_unloaded_volume",
-    "rv_wall_volume",
-    "ra_wall_volume",
-    "proximal_distal_resistance_ratio",
-    "rv_activation_onset",
-    # Heart.
-    "heart_rate",
-    "lv_wall_volume",
-    "la_wall_volume",
-    "lv_unloaded_volume",
-    "la_unloaded_volume",
-    "ra_unloaded_volume",
-    "atrial_max_active_stress",
-    "lv_activation_onset",
-    "la_activation_onset",
-    "ra_activation_onset",
-    "ventricular_passive_scale",
-    "ventricular_passive_exponent",
-    "atrial_passive_scale",
-    "atrial_passive_exponent",
-    "ventricular_twitch_duration_slope",
-    "atrial_twitch_duration_slope",
-    "twitch_rise_time",
-    "twitch_decay_time",
-    "sarcomere_reference_length",
-    "series_elastic_stiffness",
-    "isometric_length_slope",
-    "contractile_reference_length",
-    "twitch_length_offset",
-    "unloaded_shortening_velocity",
-    # Circulation.
-    "ascending_aorta_compliance",
-    "descending_aorta_compliance",
-    "upper_body_compliance",
-    "lower_body_compliance",
-    "systemic_venous_compliance",
-    "main_pa_compliance",
-    "left_pa_compliance",
-    "right_pa_compliance",
-    "pulmonary_venous_compliance",
-    "aortic_arch_resistance",
-    "systemic_venous_resistance",
-    "pulmonary_venous_resistance",
-    "pa_left_flow_fraction",
-    "upper_body_flow_fraction",
-    "blood_volume",
-    "inflow_valve_resistance",
-    "outflow_valve_resistance",
-    # Shunt.
-    "shunt_length",
-    "blood_viscosity",
-    "blood_density",
-)
+INPUT_NAMES: tuple[str, ...] = PAH.inputs
 
 (
     PVR, SVR, D_SHUNT, K_SHUNT, T0_V, V0_RV, VW_RV, VW_RA, RATIO, ON_RV,
@@ -202,7 +146,6 @@ OBSERVABLE_NAMES: tuple[str, ...] = (
 ) = range(len(OBSERVABLE_NAMES))
 N_OBSERVED = len(OBSERVABLE_NAMES)
 
-SHUNT_ORIGINS = ("left_pa", "main_pa")
 
 
 @numba.njit(cache=True)
@@ -569,11 +512,7 @@ def cycle_outputs(observed: np.ndarray) -> dict[str, np.ndarray]:
 
 #: The model's declared outputs (config/models/pah.yaml); the rest of
 #: :func:`cycle_outputs` are kept as extra columns.
-OUTPUT_NAMES: tuple[str, ...] = (
-    "rv_stroke_volume", "lv_stroke_volume", "mean_aortic_pressure", "mean_pa_pressure",
-    "mean_shunt_gradient", "pa_diastolic_pressure", "pa_systolic_pressure",
-    "aortic_systolic_pressure", "aortic_diastolic_pressure", "qp_qs_ratio",
-)
+OUTPUT_NAMES: tuple[str, ...] = PAH.outputs
 
 
 class PahModel(Model):
@@ -589,43 +528,27 @@ class PahModel(Model):
 
     def __init__(self, space, variant: str | None = None) -> None:
         super().__init__(space, variant)
-        names = set(space.input_names)
-        if names != set(INPUT_NAMES):
-            raise ValueError(
-                f"{space.source}: the pah model needs exactly the inputs {list(INPUT_NAMES)}; "
-                f"missing {sorted(set(INPUT_NAMES) - names)}, "
-                f"unknown {sorted(names - set(INPUT_NAMES))}"
-            )
-        origin = self.options.get("shunt_origin", "main_pa")
-        if origin not in SHUNT_ORIGINS:
-            raise ValueError(
-                f"{space.source}: option shunt_origin={origin!r}; allowed are "
-                f"{list(SHUNT_ORIGINS)}"
-            )
-        outputs = {o.name for o in space.outputs}
-        if outputs != set(OUTPUT_NAMES):
-            raise ValueError(
-                f"{space.source}: the pah model computes the outputs {list(OUTPUT_NAMES)}; "
-                f"the file declares {sorted(outputs)}"
-            )
+        #: The options, completed from the shipped file and checked (an unknown key or a
+        #: bad value is an error naming it); the file's inputs and outputs were checked
+        #: against :data:`metacirc.models.interfaces.PAH` when it was read.
+        self.settings = settle_options(self.name, space.options, space.source)
 
     @property
     def solver_options(self) -> PeriodicOptions:
         """Periodic-solver settings from the model's options."""
-        o = self.options
+        o = self.settings
         return PeriodicOptions(
-            max_cycles=int(o.get("max_cycles", 60)),
-            tolerance=float(o.get("tolerance", 1e-3)),
-            steps_per_cycle=int(o.get("steps_per_cycle", 600)),
-            samples_per_cycle=int(o.get("samples_per_cycle", 200)),
+            max_cycles=int(o["max_cycles"]),
+            tolerance=float(o["tolerance"]),
+            steps_per_cycle=int(o["steps_per_cycle"]),
+            samples_per_cycle=int(o["samples_per_cycle"]),
         )
 
     def solve(self, values: dict[str, np.ndarray]) -> PahSolution:
         """Periodic solution of a batch of full input dicts, with this model's options."""
-        o = self.options
-        return solve(values, self.variant, str(o.get("shunt_origin", "main_pa")),
-                     self.solver_options, float(o.get("stiffness_limit", 3.0)),
-                     int(o.get("max_steps_per_cycle", 4800)))
+        o = self.settings
+        return solve(values, self.variant, str(o["shunt_origin"]), self.solver_options,
+                     float(o["stiffness_limit"]), int(o["max_steps_per_cycle"]))
 
     def _simulate(self, values: dict[str, np.ndarray]) -> SimulationResult:
         solution = self.solve(values)

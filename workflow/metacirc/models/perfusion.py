@@ -54,6 +54,7 @@ from metacirc.models.base import (
     ok_status,
 )
 from metacirc.models.components.vessels import MMHG_IN_DYN_CM2
+from metacirc.models.options import settle_options
 from metacirc.models.transport import (
     box_transfer,
     catmull_rom,
@@ -63,10 +64,7 @@ from metacirc.models.transport import (
     invert_damped,
     pulsatile_compartment,
 )
-from metacirc.parameters import ParameterSpace, ParameterSpaceError
-
-#: Samples per chunk of the batch; bounds memory (spectra are ``chunk × N/2`` complex).
-CHUNK = 1024
+from metacirc.parameters import ParameterSpace
 
 
 @dataclass(frozen=True)
@@ -95,79 +93,14 @@ class PerfusionSettings:
 
     @classmethod
     def from_options(cls, options: dict[str, Any], source: str) -> PerfusionSettings:
-        """Read and check ``options``; a missing or bad option names itself and the rule."""
-        values: dict[str, Any] = {}
-        for name, field_type in cls.__annotations__.items():
-            if name not in options:
-                raise ParameterSpaceError(f"{source}: options: missing option {name!r}")
-            value = options[name]
-            if name == "recirculation_passes":
-                if value is not None and (
-                    isinstance(value, bool) or not isinstance(value, int) or value < 0
-                ):
-                    raise ParameterSpaceError(
-                        f"{source}: options: recirculation_passes must be null (all passes, "
-                        f"closed form) or an integer >= 0, got {value!r}"
-                    )
-                values[name] = value
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterSpaceError(
-                    f"{source}: options: {name} must be a number, got {value!r} ({field_type})"
-                )
-            values[name] = float(value)
-        settings = cls(**values)
-        settings._check(source)
-        return settings
-
-    def _check(self, source: str) -> None:
-        rules = {
-            "dose_mg": self.dose_mg > 0,
-            "bolus_duration_s": self.bolus_duration_s >= 0,
-            "window_start_s": 0 <= self.window_start_s < self.window_end_s,
-            "window_end_s": 2 * self.window_end_s <= self.transform_period_s,
-            "blood_density_g_cm3": self.blood_density_g_cm3 > 0,
-            "stenosis_reference_area_cm2": self.stenosis_reference_area_cm2 > 0,
-            "stenosis_loss_coefficient": self.stenosis_loss_coefficient >= 0,
-            "heart_lung_transit_fraction": 0 < self.heart_lung_transit_fraction < 0.9,
-            "heart_lung_dispersion": 0 <= self.heart_lung_dispersion <= 1,
-            "fast_pathway_flow_fraction": 0 <= self.fast_pathway_flow_fraction < 1,
-            "fast_pathway_dispersion": 0 <= self.fast_pathway_dispersion <= 1,
-            "slow_pathway_dispersion": 0 <= self.slow_pathway_dispersion <= 1,
-            "organ_volume_to_flow_share": 0 < self.organ_volume_to_flow_share <= 1,
-            "systolic_fraction": 0 < self.systolic_fraction <= 1,
-            "organ_flow_pulsatility": 0 <= self.organ_flow_pulsatility <= 1,
-            "transform_step_s": 0 < self.transform_step_s,
-            "organ_max_step_s": 0 < self.organ_max_step_s,
-        }
-        allowed = {
-            "dose_mg": "> 0",
-            "bolus_duration_s": ">= 0",
-            "window_start_s": "0 <= window_start_s < window_end_s",
-            "window_end_s": "at most half of transform_period_s",
-            "blood_density_g_cm3": "> 0",
-            "stenosis_reference_area_cm2": "> 0",
-            "stenosis_loss_coefficient": ">= 0",
-            "heart_lung_transit_fraction": "in (0, 0.9)",
-            "heart_lung_dispersion": "in [0, 1]",
-            "fast_pathway_flow_fraction": "in [0, 1)",
-            "fast_pathway_dispersion": "in [0, 1]",
-            "slow_pathway_dispersion": "in [0, 1]",
-            "organ_volume_to_flow_share": "in (0, 1]",
-            "systolic_fraction": "in (0, 1]",
-            "organ_flow_pulsatility": "in [0, 1]",
-            "transform_step_s": "> 0",
-            "organ_max_step_s": "> 0",
-        }
-        for name, ok in rules.items():
-            if not ok:
-                raise ParameterSpaceError(
-                    f"{source}: options: {name}={getattr(self, name)!r} must be {allowed[name]}"
-                )
-        try:
-            damped_grid(self.transform_period_s, self.transform_step_s)
-        except ValueError as error:
-            raise ParameterSpaceError(f"{source}: options: {error}") from None
+        """The settled ``options`` of the parameter-space file ``source``: completed from
+        the shipped file and checked (:func:`metacirc.models.options.settle_options`; an
+        unknown key or a bad value is an ``OptionError`` naming it and what is allowed)."""
+        settled = settle_options("perfusion", options, source)
+        passes = settled["recirculation_passes"]
+        numbers = {name: float(settled[name]) for name in cls.__annotations__
+                   if name != "recirculation_passes"}
+        return cls(**numbers, recirculation_passes=None if passes is None else int(passes))
 
 
 @dataclass(frozen=True)
@@ -365,13 +298,9 @@ class PerfusionModel(Model):
     def __init__(self, space: ParameterSpace, variant: str | None = None) -> None:
         super().__init__(space, variant)
         self.settings = PerfusionSettings.from_options(space.options, space.source)
-        signal = [o for o in space.outputs if o.name == "concentration"]
-        if not signal or signal[0].size < 2:
-            raise ParameterSpaceError(
-                f"{space.source}: the perfusion model needs a signal output named "
-                "'concentration' with size >= 2 (its number of time samples)"
-            )
-        self.n_samples = signal[0].size
+        # the file's outputs were checked against metacirc.models.interfaces.PERFUSION
+        # when it was read: concentration is a signal of at least 2 samples
+        self.n_samples = next(o.size for o in space.outputs if o.name == "concentration")
         self._grid_times, self._s, damping = damped_grid(
             self.settings.transform_period_s, self.settings.transform_step_s
         )
@@ -425,9 +354,10 @@ class PerfusionModel(Model):
                 f"{flows.cardiac_output_ml_s[i]:.1f} mL/s: the slow pathway would need a "
                 f"mean transit of {flows.slow_transit_s[i]:.2f} s (must be > 0)"
             )
-        good = np.flatnonzero(~misfit)
-        for start in range(0, good.size, CHUNK):
-            rows = good[start : start + CHUNK]
+        # every sample of the batch at once: the batch size (``simulation.batch_size``, the
+        # one batching knob) bounds memory, about 52 kB per sample (peak RSS growth)
+        rows = np.flatnonzero(~misfit)
+        if rows.size:
             signal, peak_time, peak, auc = self._transport(values, flows, rows)
             outputs["concentration"][rows] = signal
             outputs["peak_time"][rows] = peak_time
