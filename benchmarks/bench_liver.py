@@ -1,9 +1,13 @@
 """Benchmark: Model 1 (liver) runs per second, batched solver against scipy one by one.
 
-A run is one sample of a study: constraint check, blood-volume calibration to the
-pre-operative CO, resection, post-operative periodic state. The script draws a scrambled
-Sobol' design (seeded) over the 18 inputs, loads or compiles the kernels on a small batch,
-then times ``Model.simulate`` on the whole design with all numba threads and with one.
+A run is one sample of a study: constraint check, calibration of the blood volume and the
+intrathoracic pressure to the pre-operative CO and vena cava pressure, resection,
+post-operative periodic state. The script draws a scrambled Sobol' design (seeded) over the
+18 inputs, loads or compiles the kernels on a small batch, then times ``Model.simulate`` on
+the whole design with all numba threads and with one. In the same process it times the
+one-quantity calibration at the earlier periodic tolerance (``calibration.mode:
+cardiac_output``, ``solver.tolerance: 2e-4``: the model before the six-target calibration)
+on the same design, and records how far each of the six targets is missed.
 
 Two scipy baselines, on a few samples, one sample at a time, with ``solve_ivp`` (LSODA and
 RK45 at rtol = atol = 1e-6, the faster one counts) integrating the same equations (the same
@@ -16,7 +20,8 @@ numba right-hand side, called from Python) beat by beat:
   pre-operative CO (warm-started, to 0.5 mL), then the resection. At the spec's 1e-3
   (capped at 60 beats) it stops early on slow modes: its post-operative portal pressure is
   recorded against the batched solver's to show by how much; at 1e-6 (capped at 3000) it
-  reaches the periodic state too, at the cost of many more beats.
+  reaches the periodic state too, at the cost of many more beats. It calibrates the blood
+  volume only, so it is compared with the one-quantity model.
 
 Run as ``python benchmarks/bench_liver.py [--samples 4096] [--baseline 4]``. The machine's
 load average is recorded before and after: other jobs on the same cores slow both sides.
@@ -148,26 +153,41 @@ def main() -> None:
 
     load_before = os.getloadavg()[0]
     model = load_model("liver")
+    one_quantity = load_model("liver", options={"calibration": {"mode": "cardiac_output"},
+                                                "solver": {"tolerance": 2e-4}})
     table = sobol_inputs(model, args.samples)
     saltelli_runs = design_size(len(model.sampled_inputs), 1024, second_order=True)
     timing = time_batched(model, table)
     result, runs_per_s = timing.result, timing.runs_per_s
     single_runs_per_s = timing.runs_per_s_one_thread
+    previous = time_batched(one_quantity, table)
+    ok = result["status"] == "ok"
+    miss = {output: (result.loc[ok, f"pre_{output}"] / table.loc[ok, f"target_{output}"] - 1.0)
+            for output in ("cardiac_output", "vena_cava_pressure", "mean_arterial_pressure",
+                           "portal_pressure", "hepatic_artery_flow", "portal_vein_flow")}
+    target_miss = {
+        output: float(f"{values.abs().max():.2e}") for output, values in miss.items()
+    }
+    thorax = result.loc[ok, "intrathoracic_pressure_mmhg"]
 
     scipy_s = {m: scipy_seconds_per_run(model, table, result, args.baseline, m)
                for m in ("LSODA", "RK45")}
     baseline_method = min(scipy_s, key=scipy_s.get)
     conventional = {
-        tolerance: conventional_scipy(model, table, result, args.baseline, baseline_method,
-                                      tolerance, max_beats)
+        tolerance: conventional_scipy(one_quantity, table, previous.result, args.baseline,
+                                      baseline_method, tolerance, max_beats)
         for tolerance, max_beats in ((1e-3, 60), (1e-6, 3000))
     }
-    ok = result["status"] == "ok"
     record(
         "bench_liver",
         {
             "samples": args.samples,
             **timing.summary(),
+            "six_target_max_rel_miss": target_miss,
+            "intrathoracic_pressure_mmhg_p0_p5_p50_p95_p100": [
+                round(float(v), 2) for v in np.percentile(thorax, [0, 5, 50, 95, 100])],
+            "one_quantity_tol_2e-4": previous.summary(),
+            "runs_per_s_ratio_vs_one_quantity": round(runs_per_s / previous.runs_per_s, 3),
             "projected_saltelli_1024_s": round(saltelli_runs / runs_per_s, 1),
             "mean_beats_per_run": round(float((result.loc[ok, "pre_cycles"]
                                                + result.loc[ok, "post_cycles"]).mean()), 2),

@@ -85,18 +85,26 @@ def rk4_beat_jacobian(y, p, steps):
 
 def reference_outputs(y, p, steps, samples=200):
     """Outputs of the exactly periodic Radau orbit with the blood volume of ``y``."""
-    volume = y.sum()
+    volumes = np.zeros(len(y))
+    volumes[liver.VOLUME_STATES] = 1.0
+    volume = volumes @ y
     system = rk4_beat_jacobian(y, p, steps) - np.eye(len(y))
-    system[-1, :] = 1.0  # last equation: the blood volume stays
+    # The beat keeps the blood volume and the intrathoracic pressure: one volume equation
+    # becomes "the volume stays", the pressure's (zero) row "the pressure stays".
+    system[liver.PVN, :] = volumes
+    system[liver.TH, :] = 0.0
+    system[liver.TH, liver.TH] = 1.0
+    scale = np.maximum(np.abs(y), 1.0)
     for _ in range(6):
         residual = radau_beat(y, p).y[:, -1] - y
-        residual[-1] = y.sum() - volume
+        residual[liver.PVN] = volumes @ y - volume
+        residual[liver.TH] = 0.0
         y = y - np.linalg.solve(system, residual)
-        if np.max(np.abs(residual[:-1]) / np.abs(y[:-1])) < 1e-10:
+        if np.max(np.abs(residual) / scale) < 1e-10:
             break
     times = np.linspace(0.0, p[liver.P_PERIOD], samples + 1)
     sol = radau_beat(y, p, t_eval=times)
-    periodicity = np.max(np.abs(sol.y[:, -1] - y) / np.abs(y))
+    periodicity = np.max(np.abs(sol.y[:, -1] - y) / scale)
     observed = np.empty((1, samples + 1, liver.N_OBSERVED))
     for k in range(samples + 1):
         liver.liver_observe(times[k], np.ascontiguousarray(sol.y[:, k]), p, observed[0, k])
@@ -148,20 +156,77 @@ def test_defaults_reproduce_the_six_targets(model):
         3.0 * table.loc[0, "pre_liver_resistance_mmhg_s_per_ml"])  # right lobe: 2/3 removed
 
 
-def test_away_from_the_defaults_flows_and_pressure_drops_match_the_targets(model):
-    """Only the blood volume is calibrated (to CO), so P_VC is set by the heart; the targets'
-    flows and pressure drops are met everywhere, absolute pressures shift by P_VC − P_VC,m."""
-    table = model.simulate(pd.DataFrame(random_valid_inputs(model, 10, seed=11)))
-    ok = table[table["status"] == OK]
-    inputs = pd.DataFrame(random_valid_inputs(model, 10, seed=11)).loc[ok.index]
-    assert len(ok) == 10
+def test_every_target_is_met_on_random_samples(model):
+    """Six-target calibration: CO (blood volume) and P_VC (intrathoracic pressure) to the
+    calibration tolerance, the other four, which follow from the resistances, to 1e-3."""
+    inputs = pd.DataFrame(random_valid_inputs(model, 60, seed=11))
+    table = model.simulate(inputs)
+    assert (table["status"] == OK).all(), table.loc[table["status"] != OK, "reason"].tolist()
+    tolerance = model.settings["calibration"]["tolerance"]
+    for output, target in TARGETS.items():
+        wanted = inputs[target].to_numpy()
+        rtol = tolerance if output in ("cardiac_output", "vena_cava_pressure") else 1e-3
+        np.testing.assert_allclose(table[f"pre_{output}"], wanted, rtol=rtol, err_msg=output)
+    thorax = table["intrathoracic_pressure_mmhg"]
+    assert thorax.between(*model.settings["calibration"]["intrathoracic_pressure_range_mmhg"]).all()
+    assert thorax.std() > 1.0  # it is calibrated per sample, not a constant
+
+
+def test_the_one_quantity_calibration_keeps_the_paper_behaviour():
+    """mode cardiac_output: only CO is calibrated; P_VC is the heart's, and the absolute
+    pressures shift by P_VC − P_VC,m while the flows and pressure drops meet the targets."""
+    model = load_model("liver", options={"calibration": {"mode": "cardiac_output"}})
+    inputs = pd.DataFrame(random_valid_inputs(model, 10, seed=11))
+    table = model.simulate(inputs)
+    assert (table["status"] == OK).all()
+    assert (table["intrathoracic_pressure_mmhg"] == 0.0).all()
     for output in ("cardiac_output", "hepatic_artery_flow", "portal_vein_flow"):
-        np.testing.assert_allclose(ok[f"pre_{output}"], inputs[TARGETS[output]], rtol=2e-3)
-    offset = ok["pre_vena_cava_pressure"] - inputs["target_vena_cava_pressure"]
+        np.testing.assert_allclose(table[f"pre_{output}"], inputs[TARGETS[output]], rtol=2e-3)
+    offset = table["pre_vena_cava_pressure"] - inputs["target_vena_cava_pressure"]
+    assert offset.abs().max() > 0.5  # the vena cava target is not met
     for output in ("mean_arterial_pressure", "portal_pressure"):
         np.testing.assert_allclose(
-            ok[f"pre_{output}"] - offset, inputs[TARGETS[output]], rtol=2e-3, atol=0.02
+            table[f"pre_{output}"] - offset, inputs[TARGETS[output]], rtol=2e-3, atol=0.02
         )
+
+
+def test_the_intrathoracic_pressure_shifts_every_pressure_and_no_flow(model):
+    """Gauge of the calibration's second channel: +ΔP in the thorax and C·ΔP in each
+    extrathoracic vessel is again a periodic state, every pressure ΔP higher."""
+    values = random_valid_inputs(model, 4, seed=5)
+    pre, params = model.preoperative(values)
+    shifted = pre.state.copy()
+    shifted[:, liver.TH] += 3.0
+    for index, column in ((liver.AR, liver.P_C_AR), (liver.PV, liver.P_C_PV),
+                          (liver.SV, liver.P_C_SV), (liver.VC, liver.P_C_VC)):
+        shifted[:, index] += 3.0 * params[:, column]
+    again = solve_periodic(
+        liver.liver_rhs, liver.liver_observe, liver.N_OBSERVED, shifted, params,
+        params[:, liver.P_PERIOD], PeriodicOptions(max_cycles=1, tolerance=1e-300,
+                                                   acceleration_window=0),
+        steps_per_cycle=model.steps_per_cycle(params))
+    before = liver.cycle_values(pre.observed, params)
+    after = liver.cycle_values(again.observed, params)
+    for name in ("mean_arterial_pressure", "portal_pressure", "vena_cava_pressure",
+                 "mean_la_pressure", "peak_pa_pressure"):
+        np.testing.assert_allclose(after[name], before[name] + 3.0, rtol=1e-9, atol=1e-9)
+    for name in ("cardiac_output", "hepatic_artery_flow", "lv_ejection_fraction"):
+        np.testing.assert_allclose(after[name], before[name], rtol=1e-9)
+
+
+def test_an_unreachable_vena_cava_target_is_a_calibration_failure():
+    narrow = load_model("liver", options={"calibration": {
+        "intrathoracic_pressure_range_mmhg": [-1.0, 1.0]}})
+    inputs = defaults(narrow, 3)
+    inputs.loc[1, "target_vena_cava_pressure"] = 9.0  # needs about +3.7 mmHg
+    inputs.loc[2, "target_vena_cava_pressure"] = 2.0  # needs about -3.3 mmHg
+    table = narrow.simulate(inputs)
+    assert list(table["status"]) == [OK, CALIBRATION_FAILED, CALIBRATION_FAILED]
+    for row, sign in ((1, "-"), (2, "+")):
+        reason = table.loc[row, "reason"]
+        assert "target vena cava pressure" in reason and "outside the allowed [-1, 1]" in reason
+        assert f"misses its target by {sign}" in reason
+    assert table.loc[1:, narrow.space.output_columns].isna().all().all()
 
 
 def test_one_more_beat_changes_no_output_beyond_the_tolerance(model):

@@ -113,12 +113,19 @@ def test_calibration_adds_exactly_the_reported_volume_and_meets_its_target():
     values, params, y0, model = liver_batch(6, seed=12)
     calibration = liver.calibration_for(values, params, model.settings)
     sol = solve_periodic(liver.liver_rhs, liver.liver_observe, liver.N_OBSERVED, y0, params,
-                         params[:, liver.P_PERIOD], model.solver_options, calibration)
+                         params[:, liver.P_PERIOD], model.solver_options, calibration,
+                         state_floor=liver.state_floor())
     assert sol.converged.all() and sol.calibrated.all()
     np.testing.assert_allclose(sol.state.sum(axis=1) - y0.sum(axis=1), sol.added_volume_ml,
                                rtol=1e-9, atol=1e-9 * y0.sum(axis=1).max())
-    achieved = co.cycle_mean(sol.observed, liver.O_Q_ARTERIAL)
-    np.testing.assert_allclose(achieved, calibration.target, rtol=calibration.tolerance)
+    # Two channels: the cardiac output (blood volume) and the vena cava pressure (the
+    # intrathoracic pressure, moved by exactly the accumulated second step).
+    assert calibration.channel == (liver.O_Q_ARTERIAL, liver.O_P_VC)
+    for k, channel in enumerate(calibration.channel):
+        achieved = co.cycle_mean(sol.observed, channel)
+        np.testing.assert_allclose(achieved, calibration.target[:, k], rtol=calibration.tolerance)
+    np.testing.assert_allclose(sol.state[:, liver.TH] - y0[:, liver.TH],
+                               sol.calibration_steps[:, 1], rtol=1e-9, atol=1e-12)
 
 
 def test_slow_mode_reaches_the_exact_periodic_state_where_a_plain_test_stops_early():

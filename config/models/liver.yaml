@@ -4,14 +4,16 @@
 # pulmonary circulation, systemic arteries feeding the hepatic artery and the digestive
 # organs (both into the portal node) and the remaining circulation, two hemi-livers in
 # parallel draining the portal node into the vena cava. The six targets set the
-# peripheral resistances; the stressed blood volume is calibrated so that the
-# pre-operative cardiac output equals its target; the resection is then simulated at the
-# same blood volume. Equations: workflow/metacirc/models/liver.py.
+# peripheral resistances; the stressed blood volume and the intrathoracic pressure are
+# calibrated so that the pre-operative cardiac output and vena cava pressure equal their
+# targets (then all six targets hold); the resection is then simulated at the same blood
+# volume and intrathoracic pressure. Equations: workflow/metacirc/models/liver.py.
 name: liver
 title: "Model 1: portal pressure after partial hepatectomy"
 description: >
   Ten volume states (four chambers, systemic arteries, portal node, systemic veins, vena
-  cava, pulmonary arteries and veins). Outputs are post-resection periodic-state values;
+  cava, pulmonary arteries and veins) and the calibrated intrathoracic pressure. Outputs are
+  post-resection periodic-state values;
   the pre-resection values are kept as extra columns named pre_<output>.
 
 inputs:
@@ -99,9 +101,9 @@ inputs:
     high: 10.0
     default: 5.35
     description: >
-      Measured pre-operative vena cava pressure. The model's vena cava pressure is set by
-      the heart and the calibrated blood volume, not by this target; the default is the
-      value the default heart produces, so that the defaults are self-consistent.
+      Measured pre-operative vena cava pressure; the intrathoracic pressure is calibrated to
+      it (options.calibration). The default is the value the default heart produces at an
+      intrathoracic pressure of 0, so that the two calibration modes agree there.
   - name: target_cardiac_output
     symbol: CO_m
     unit: L/min
@@ -229,23 +231,34 @@ options:
   # Pressure-dependent liver resistance (0 = constant): R = R_ref / (1 + k (P_PV - P_PV,m))^2,
   # a distensible sinusoidal bed whose volume grows by the fraction k per mmHg.
   liver_distensibility_per_mmhg: 0.0
-  # Blood-volume calibration: relative tolerance on the pre-operative CO, and the largest
-  # volume change of one calibration step (mL).
+  # Pre-operative calibration (workflow/metacirc/models/liver.py, calibration_for).
+  # mode six_targets: the stressed blood volume meets the target CO and the intrathoracic
+  #   pressure (acting on the four chambers and the pulmonary vessels) meets the target
+  #   vena cava pressure, so all six targets hold; a sample whose intrathoracic pressure
+  #   falls outside intrathoracic_pressure_range_mmhg is calibration_failed.
+  # mode cardiac_output: only the blood volume is calibrated (to CO), the intrathoracic
+  #   pressure stays at intrathoracic_pressure_mmhg, and the vena cava pressure is
+  #   whatever the heart gives (the paper's "achieved" P_VC).
+  # tolerance: relative, on each calibrated mean; max_step_ml / max_pressure_step_mmhg:
+  # the largest step of one beat.
   calibration:
+    mode: six_targets
     tolerance: 1.0e-4
     max_step_ml: 500.0
+    max_pressure_step_mmhg: 10.0
+    intrathoracic_pressure_mmhg: 0.0
+    intrathoracic_pressure_range_mmhg: [-10.0, 15.0]
   # Periodic solver (workflow/metacirc/models/solver.py): cycle cap, relative tolerance on
   # every state, output grid, RK4 steps per beat (at least steps_per_cycle, a multiple of
   # samples_per_cycle; more, up to max_steps_per_cycle, where a sample's fastest time
   # constant is shorter than two steps: the open aortic valve at high LV elastance and low
-  # heart rate, a near-zero porto-caval gradient), Anderson memory and plain warm-up beats,
-  # and the number of samples simulated together.
+  # heart rate, a near-zero porto-caval gradient), Anderson memory and plain warm-up beats.
+  # (How many samples run together is the study's simulation.batch_size.)
   solver:
     max_cycles: 150
-    tolerance: 2.0e-4
+    tolerance: 5.0e-5
     samples_per_cycle: 200
     steps_per_cycle: 200
     max_steps_per_cycle: 20000
     acceleration_window: 6
     warmup_cycles: 1
-    batch_size: 1024

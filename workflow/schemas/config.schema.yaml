@@ -105,11 +105,15 @@ properties:
       mem_mb:
         type: integer
         minimum: 100
-        default: 2000
+        description: >
+          Memory of each simulation shard job in MB (first attempt; a retry asks for attempt x
+          as much). Unset: the default study's measured request in workflow/resources.yaml.
       runtime_min:
         type: integer
         minimum: 1
-        default: 60
+        description: >
+          Wall time of each simulation shard job in minutes (first attempt, grows with the
+          attempt). Unset: the measured request in workflow/resources.yaml.
   filter:
     type: object
     additionalProperties: false
@@ -182,11 +186,15 @@ properties:
       mem_mb:
         type: integer
         minimum: 100
-        default: 4000
+        description: >
+          Memory of each metamodel fit job in MB (first attempt; a retry asks for attempt x
+          as much). Unset: the default study's measured request in workflow/resources.yaml.
       runtime_min:
         type: integer
         minimum: 1
-        default: 120
+        description: >
+          Wall time of each metamodel fit job in minutes (first attempt, grows with the
+          attempt). Unset: the measured request in workflow/resources.yaml.
   sensitivity:
     type: object
     additionalProperties: false

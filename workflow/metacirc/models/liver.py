@@ -23,17 +23,39 @@ Per sample:
    Q_rem = CO_m − Q_HA,m − Q_PV,m and P_sv = P_VC,m + R_ven·Q_rem; hemi-livers in parallel
    with conductance proportional to lobe volume, R_L = R_liv (V_L + V_R)/V_L,
    R_R = R_liv (V_L + V_R)/V_R. At CO = CO_m and P_VC = P_VC,m every target is then met
-   exactly; P_VC itself is set by the heart and the blood volume.
-2. Calibration (pre-operative): the stressed blood volume is adjusted, during the transient
-   and then verified at fixed volume, until the periodic cardiac output equals CO_m (the
-   solver's :class:`~metacirc.models.solver.MeanCalibration`; tolerance in the options).
+   exactly.
+2. Calibration (pre-operative, option ``calibration.mode``), folded into the solver's
+   accelerated periodic fixed point (:class:`~metacirc.models.solver.MeanCalibration`
+   with two channels):
+
+   - the stressed blood volume so that the periodic cardiac output equals CO_m, and
+   - the intrathoracic pressure P_th (a state, constant over the beat) so that the mean
+     vena cava pressure equals P_VC,m. P_th is added to the pressures of the four
+     chambers and the pulmonary arteries and veins: the heart and lungs sit in the
+     thorax, whose mean pressure is about −4 mmHg in spontaneous breathing and +2 to +10
+     mmHg under positive-pressure ventilation with PEEP, as in hepatectomy under general
+     anaesthesia. It is not a sampled input and it moves the one thing the heart alone
+     fixes, the absolute level of the venous pressures: raising P_th by ΔP and every
+     extrathoracic vessel's volume by C·ΔP raises every pressure by ΔP and changes no
+     flow (exactly, for a rigid liver), so the two calibrations barely interact and all
+     six targets hold. The alternatives named in the issue were weighed: a calibrated
+     vena-cava-to-atrium resistance can only raise P_VC above the atrium (it fails for
+     every target below the heart's own filling pressure, about half of the design), and
+     a venous tone moves volume that the blood-volume calibration already sets.
+   - A sample whose P_th falls outside ``intrathoracic_pressure_range_mmhg`` (default
+     [−10, 15] mmHg) is ``calibration_failed``, with the vena cava pressure it would miss
+     by at the nearest bound; one whose targets the solver cannot meet at all is too, with
+     the target missed and by how much.
+
+   ``mode: cardiac_output`` keeps the one-quantity calibration (the paper's "achieved"
+   P_VC): P_th stays at ``intrathoracic_pressure_mmhg`` and P_VC is the heart's.
 3. Resection (option ``resection``): right hepatectomy leaves R_L, left leaves R_R, a
    fraction f gives R_liv/(1 − f). The loop is re-simulated from the pre-operative periodic
-   state at the same blood volume to its new periodic state.
+   state at the same blood volume and intrathoracic pressure to its new periodic state.
 
 The twelve outputs are post-operative; their pre-operative values are kept as extras named
-``pre_<output>``, with the calibrated stressed volume, the liver resistances and the beats
-each stage took (:data:`EXTRA_NAMES`).
+``pre_<output>``, with the calibrated stressed volume and intrathoracic pressure, the liver
+resistances and the beats each stage took (:data:`EXTRA_NAMES`).
 
 Numerics (:mod:`.solver`): RK4 at 200 steps per beat, 400 or more for a sample whose
 fastest time constant is short (:func:`fastest_time_constant`); Anderson-accelerated
@@ -59,6 +81,7 @@ from metacirc.models.base import (
     CONSTRAINT_VIOLATED,
     NON_FINITE,
     NOT_CONVERGED,
+    OK,
     Model,
     SimulationResult,
     ok_status,
@@ -66,6 +89,7 @@ from metacirc.models.base import (
 from metacirc.models.components.elastance import activation, chamber_pressure
 from metacirc.models.components.valves import valve_flow
 from metacirc.models.components.vessels import distensible_resistance
+from metacirc.models.interfaces import LIVER
 from metacirc.models.solver import (
     MeanCalibration,
     PeriodicOptions,
@@ -76,13 +100,19 @@ from metacirc.models.solver import (
 )
 from metacirc.parameters import load_parameter_space
 
-# State vector: volumes in mL (chambers total volume, vessels stressed volume).
-LA, LV, RA, RV, AR, PV, SV, VC, PA, PVN = range(10)
-N_STATES = 10
+# State vector: volumes in mL (chambers total volume, vessels stressed volume), then the
+# intrathoracic pressure (mmHg), constant over a beat: a state so that the calibration can
+# move it inside the solver's accelerated fixed point.
+LA, LV, RA, RV, AR, PV, SV, VC, PA, PVN, TH = range(11)
+N_STATES = 11
+VOLUME_STATES = slice(LA, PVN + 1)
 STATE_NAMES = (
     "left_atrium", "left_ventricle", "right_atrium", "right_ventricle", "systemic_arteries",
     "portal_node", "systemic_veins", "vena_cava", "pulmonary_arteries", "pulmonary_veins",
+    "intrathoracic_pressure",
 )
+#: Compartments outside the thorax (their pressures are relative to the atmosphere).
+EXTRATHORACIC = (AR, PV, SV, VC)
 CHAMBERS = ("la", "lv", "ra", "rv")
 
 # Parameter row: period, then per chamber (LA, LV, RA, RV) E_A, E_B, onset, T_C, T_R, V0,
@@ -106,19 +136,14 @@ N_PARAMS = 59
 N_OBSERVED = 19
 
 #: The twelve outputs, in the order of config/models/liver.yaml.
-OUTPUT_NAMES = (
-    "mean_arterial_pressure", "portal_pressure", "vena_cava_pressure", "cardiac_output",
-    "hepatic_artery_flow", "portal_vein_flow", "lv_ejection_fraction", "mean_la_pressure",
-    "peak_pa_pressure", "ra_end_diastolic_volume", "rv_end_diastolic_volume",
-    "la_end_diastolic_volume",
-)
+OUTPUT_NAMES = LIVER.outputs
 
 #: L/min to mL/s.
 ML_S_PER_L_MIN = 1000.0 / 60.0
 
 #: Extra columns besides the ``pre_<output>`` ones.
 EXTRA_NAMES = (
-    "stressed_blood_volume_ml", "pre_cycles", "post_cycles",
+    "stressed_blood_volume_ml", "intrathoracic_pressure_mmhg", "pre_cycles", "post_cycles",
     "pre_liver_resistance_mmhg_s_per_ml", "post_liver_resistance_mmhg_s_per_ml",
 )
 
@@ -140,11 +165,13 @@ def _same_timing(p, j, k):
 
 @numba.njit(cache=True)
 def _chamber_pressures(t, y, p):
-    """Pressures (mmHg) of LA, LV, RA, RV, as a tuple.
+    """Pressures (mmHg, against the atmosphere) of LA, LV, RA, RV, as a tuple.
 
-    The right chambers reuse the left chambers' activation when their timings are equal
-    (the default), which saves half of the cosines.
+    Transmural pressure from the elastance plus the intrathoracic pressure ``y[TH]``. The
+    right chambers reuse the left chambers' activation when their timings are equal (the
+    default), which saves half of the cosines.
     """
+    thorax = y[TH]
     period = p[P_PERIOD]
     act_la = _activation(t, p, 0, period)
     act_lv = _activation(t, p, 1, period)
@@ -152,10 +179,10 @@ def _chamber_pressures(t, y, p):
     act_rv = act_lv if _same_timing(p, 1, 3) else _activation(t, p, 3, period)
     b = P_CHAMBER
     return (
-        chamber_pressure(y[LA], p[b], p[b + 1], act_la, p[b + 5]),
-        chamber_pressure(y[LV], p[b + 6], p[b + 7], act_lv, p[b + 11]),
-        chamber_pressure(y[RA], p[b + 12], p[b + 13], act_ra, p[b + 17]),
-        chamber_pressure(y[RV], p[b + 18], p[b + 19], act_rv, p[b + 23]),
+        chamber_pressure(y[LA], p[b], p[b + 1], act_la, p[b + 5]) + thorax,
+        chamber_pressure(y[LV], p[b + 6], p[b + 7], act_lv, p[b + 11]) + thorax,
+        chamber_pressure(y[RA], p[b + 12], p[b + 13], act_ra, p[b + 17]) + thorax,
+        chamber_pressure(y[RV], p[b + 18], p[b + 19], act_rv, p[b + 23]) + thorax,
     )
 
 
@@ -181,8 +208,8 @@ def liver_rhs(t, y, p, dydt):
     pressure_pv = y[PV] * p[P_E_PV]
     pressure_sv = y[SV] * p[P_E_SV]
     pressure_vc = y[VC] * p[P_E_VC]
-    pressure_pa = y[PA] * p[P_E_PA]
-    pressure_pvn = y[PVN] * p[P_E_PVN]
+    pressure_pa = y[PA] * p[P_E_PA] + y[TH]
+    pressure_pvn = y[PVN] * p[P_E_PVN] + y[TH]
     lo, hi, k = p[P_LOG_RMIN], p[P_LOG_RMAX], p[P_STEEPNESS]
     q_mitral = valve_flow(pressure_la, pressure_lv, lo, hi, k)
     q_aortic = valve_flow(pressure_lv, pressure_ar, lo, hi, k)
@@ -205,6 +232,7 @@ def liver_rhs(t, y, p, dydt):
     dydt[VC] = q_liver + q_veins - q_cava
     dydt[PA] = q_pulmonary - q_lung_arteries
     dydt[PVN] = q_lung_arteries - q_lung_veins
+    dydt[TH] = 0.0
 
 
 @model_function
@@ -221,8 +249,8 @@ def liver_observe(t, y, p, out):
     out[O_P_PV] = y[PV] * p[P_E_PV]
     out[O_P_SV] = y[SV] * p[P_E_SV]
     out[O_P_VC] = y[VC] * p[P_E_VC]
-    out[O_P_PA] = y[PA] * p[P_E_PA]
-    out[O_P_PVN] = y[PVN] * p[P_E_PVN]
+    out[O_P_PA] = y[PA] * p[P_E_PA] + y[TH]
+    out[O_P_PVN] = y[PVN] * p[P_E_PVN] + y[TH]
     out[O_Q_AV] = valve_flow(out[O_P_LV], out[O_P_AR], p[P_LOG_RMIN], p[P_LOG_RMAX],
                              p[P_STEEPNESS])
     out[O_Q_HA] = (out[O_P_AR] - out[O_P_PV]) * p[P_G_HA]
@@ -384,8 +412,12 @@ def set_liver_resistance(params: np.ndarray, r_liver: np.ndarray) -> None:
     params[:, P_G_LIVER] = 1.0 / params[:, P_R_LIVER]
 
 
-def initial_state(values: dict[str, np.ndarray], params: np.ndarray) -> np.ndarray:
-    """Volumes (B, 10) near the pre-operative periodic state at CO = CO_m, start of a beat.
+def initial_state(values: dict[str, np.ndarray], params: np.ndarray,
+                  thoracic_pressure: np.ndarray | None = None) -> np.ndarray:
+    """State (B, 11) near the pre-operative periodic state at CO = CO_m, start of a beat.
+
+    ``thoracic_pressure`` (B,) is the intrathoracic pressure, mmHg; by default the one that
+    puts the vena cava pressure on its target (the calibration's first guess).
 
     The heart's filling pressures are estimated from the elastances: a ventricle ejecting
     SV = CO_m/HR against its outflow pressure ends systole at V0 + P_out/(E_A + E_B) and
@@ -417,8 +449,11 @@ def initial_state(values: dict[str, np.ndarray], params: np.ndarray) -> np.ndarr
     p_pvn = p_la + flow * params[:, P_R_PVN]
     p_pa = p_pvn + flow * params[:, P_R_PA]
     edv_rv = v0_rv + p_pa / (ea_rv + eb_rv) + stroke
-    p_ra = eb_rv * (edv_rv - v0_rv)
-    p_vc = p_ra + flow * params[:, P_R_VC]
+    p_ra = eb_rv * (edv_rv - v0_rv)  # transmural
+    p_vc_transmural_heart = p_ra + flow * params[:, P_R_VC]
+    if thoracic_pressure is None:
+        thoracic_pressure = values["target_vena_cava_pressure"] - p_vc_transmural_heart
+    p_vc = p_vc_transmural_heart + thoracic_pressure
     shift = p_vc - values["target_vena_cava_pressure"]
     vol[:, LA] = v0_la + p_la / (eb_la + ea_la * act_la)
     vol[:, LV] = edv_lv
@@ -432,25 +467,47 @@ def initial_state(values: dict[str, np.ndarray], params: np.ndarray) -> np.ndarr
     vol[:, VC] = p_vc * params[:, P_C_VC]
     vol[:, PA] = p_pa * params[:, P_C_PA] - 0.3 * stroke
     vol[:, PVN] = p_pvn * params[:, P_C_PVN]
+    vol[:, TH] = thoracic_pressure
     return vol
 
 
 def stressed_volume(state: np.ndarray, params: np.ndarray) -> np.ndarray:
     """Stressed blood volume (mL): vessel volumes plus chamber volumes above V0."""
     unloaded = sum(params[:, P_CHAMBER + 6 * k + 5] for k in range(len(CHAMBERS)))
-    return state.sum(axis=1) - unloaded
+    return state[:, VOLUME_STATES].sum(axis=1) - unloaded
+
+
+def state_floor(n: int = N_STATES) -> np.ndarray:
+    """Smallest scale of each state in the periodic test: 1e-6 mL, 1 mmHg for the thorax.
+
+    The intrathoracic pressure is constant over a beat and may sit near zero: judged
+    against 1 mmHg, the tolerance 2e-4 holds it to 2e-4 mmHg.
+    """
+    floor = np.full(n, 1e-6)
+    floor[TH] = 1.0
+    return floor
 
 
 def calibration_for(values: dict[str, np.ndarray], params: np.ndarray,
                     settings: dict[str, Any]) -> MeanCalibration:
-    """CO calibration: add stressed volume, spread as each compartment's compliance.
+    """Pre-operative calibration: CO by the stressed volume, P_VC by the thoracic pressure.
 
-    The first guess of d(mean aortic flow)/d(volume) (1/s) is HR/(2·E_B,RV·C_total): a
-    volume spread over the total compliance C_total raises the RV filling pressure by
-    ΔV/C_total, its end-diastolic volume by that over E_B,RV, and its stroke volume by about
-    half of it (fit on converged states; the solver's secant model corrects it).
+    Channel 1, the cardiac output: add stressed volume, spread as each compartment's
+    compliance. The first guess of d(mean aortic flow)/d(volume) (1/s) is
+    HR/(2·E_B,RV·C_total): a volume spread over the total compliance C_total raises the RV
+    filling pressure by ΔV/C_total, its end-diastolic volume by that over E_B,RV, and its
+    stroke volume by about half of it (fit on converged states; the solver's secant model
+    corrects it).
+
+    Channel 2 (``calibration.mode: six_targets``), the vena cava pressure: raise the
+    intrathoracic pressure by 1 mmHg and every extrathoracic vessel's volume by its
+    compliance × 1 mmHg. Every pressure then rises by 1 mmHg and no pressure difference, so
+    no flow, changes (with a rigid liver exactly; a distensible liver's resistance depends
+    on the absolute portal pressure): the slope is 1 and the step leaves the cardiac output
+    alone, so the two channels barely couple. With ``mode: cardiac_output`` only channel 1
+    runs and the intrathoracic pressure stays at ``intrathoracic_pressure_mmhg``.
     """
-    compliance = np.empty((len(params), N_STATES))
+    compliance = np.zeros((len(params), N_STATES))
     for k, index in enumerate((LA, LV, RA, RV)):
         compliance[:, index] = 1.0 / params[:, P_CHAMBER + 6 * k + 1]
     for index, column in ((AR, P_C_AR), (PV, P_C_PV), (SV, P_C_SV), (VC, P_C_VC),
@@ -459,13 +516,24 @@ def calibration_for(values: dict[str, np.ndarray], params: np.ndarray,
     total = compliance.sum(axis=1)
     slope = 0.5 / (params[:, P_PERIOD] * params[:, P_CHAMBER + 6 * 3 + 1] * total)
     cal = settings["calibration"]
+    flow_target = values["target_cardiac_output"] * ML_S_PER_L_MIN
+    volume_direction = compliance / total[:, None]
+    if cal["mode"] == "cardiac_output":
+        return MeanCalibration(
+            channel=O_Q_ARTERIAL, target=flow_target, direction=volume_direction, slope=slope,
+            tolerance=float(cal["tolerance"]), max_step_ml=float(cal["max_step_ml"]),
+        )
+    gauge = np.zeros((len(params), N_STATES))
+    gauge[:, TH] = 1.0
+    for index in EXTRATHORACIC:
+        gauge[:, index] = compliance[:, index]
     return MeanCalibration(
-        channel=O_Q_ARTERIAL,
-        target=values["target_cardiac_output"] * ML_S_PER_L_MIN,
-        direction=compliance / total[:, None],
-        slope=slope,
+        channel=(O_Q_ARTERIAL, O_P_VC),
+        target=np.stack([flow_target, values["target_vena_cava_pressure"]], axis=1),
+        direction=np.stack([volume_direction, gauge], axis=1),
+        slope=np.stack([slope, np.ones_like(slope)], axis=1),
         tolerance=float(cal["tolerance"]),
-        max_step_ml=float(cal["max_step_ml"]),
+        max_step_ml=(float(cal["max_step_ml"]), float(cal["max_pressure_step_mmhg"])),
     )
 
 
@@ -535,13 +603,55 @@ def check_settings(settings: dict[str, Any]) -> None:
 
 
 def periodic_options(settings: dict[str, Any]) -> PeriodicOptions:
-    """Solver settings from the ``solver`` option (``batch_size`` is the model's own)."""
+    """Solver settings from the ``solver`` option."""
     s = settings["solver"]
     return PeriodicOptions(
         max_cycles=int(s["max_cycles"]), tolerance=float(s["tolerance"]),
         samples_per_cycle=int(s["samples_per_cycle"]), steps_per_cycle=int(s["steps_per_cycle"]),
         acceleration_window=int(s["acceleration_window"]),
         warmup_cycles=int(s["warmup_cycles"]),
+    )
+
+
+def calibration_misses(values: dict[str, np.ndarray], achieved: dict[str, np.ndarray], j: int,
+                       settings: dict[str, Any]) -> str:
+    """Which calibration target sample ``j`` misses, and by how much ("" if none)."""
+    cal = settings["calibration"]
+    tolerance = float(cal["tolerance"])
+    targets = [("cardiac_output", "target_cardiac_output", "CO", "L/min")]
+    if cal["mode"] == "six_targets":
+        targets.append(("vena_cava_pressure", "target_vena_cava_pressure",
+                        "vena cava pressure", "mmHg"))
+    missed = []
+    for output, target, label, unit in targets:
+        want, got = values[target][j], achieved[output][j]
+        if not abs(got - want) <= tolerance * abs(want):
+            missed.append(f"the target {label} {want:.4g} {unit}: got {got:.4g} {unit} "
+                          f"({got - want:+.3g} {unit})")
+    return "calibration missed " + " and ".join(missed) if missed else ""
+
+
+def thoracic_pressure_outside_range(thoracic_pressure: float, target_vena_cava: float,
+                                    settings: dict[str, Any]) -> str:
+    """Why a calibrated intrathoracic pressure (mmHg) is not allowed ("" when it is).
+
+    Outside ``calibration.intrathoracic_pressure_range_mmhg`` the patient's vena cava
+    target is out of this heart's reach: at the nearest allowed value every pressure
+    would sit lower (or higher) by the excess, so the vena cava pressure would miss its
+    target by that much.
+    """
+    cal = settings["calibration"]
+    if cal["mode"] != "six_targets":
+        return ""
+    low, high = (float(v) for v in cal["intrathoracic_pressure_range_mmhg"])
+    if low <= thoracic_pressure <= high:
+        return ""
+    bound = low if thoracic_pressure < low else high
+    return (
+        f"target vena cava pressure {target_vena_cava:.4g} mmHg needs an intrathoracic "
+        f"pressure of {thoracic_pressure:.3g} mmHg, outside the allowed [{low:g}, {high:g}] "
+        f"mmHg: at {bound:g} mmHg the vena cava pressure misses its target by "
+        f"{bound - thoracic_pressure:+.3g} mmHg"
     )
 
 
@@ -555,7 +665,6 @@ class LiverModel(Model):
         self.settings = merged_options(self.options)
         check_settings(self.settings)
         self.solver_options = periodic_options(self.settings)
-        self.batch_size = int(self.settings["solver"]["batch_size"])
 
     def steps_per_cycle(self, params: np.ndarray) -> np.ndarray:
         """RK4 steps per beat of each parameter row: the option, more for stiff samples."""
@@ -569,11 +678,15 @@ class LiverModel(Model):
         r_veins = self.settings["resistances_mmhg_s_per_ml"]["systemic_veins"]
         res = target_resistances(values, r_veins)
         params = build_parameters(values, self.settings, res["liver"], res)
-        y0 = initial_state(values, params)
+        cal = self.settings["calibration"]
+        fixed = None
+        if cal["mode"] == "cardiac_output":
+            fixed = np.full(len(params), float(cal["intrathoracic_pressure_mmhg"]))
+        y0 = initial_state(values, params, fixed)
         solution = solve_periodic(
             liver_rhs, liver_observe, N_OBSERVED, y0, params, params[:, P_PERIOD],
             self.solver_options, calibration_for(values, params, self.settings),
-            self.steps_per_cycle(params),
+            self.steps_per_cycle(params), state_floor(),
         )
         return solution, params
 
@@ -588,6 +701,7 @@ class LiverModel(Model):
         solution = solve_periodic(
             liver_rhs, liver_observe, N_OBSERVED, pre.state, params, params[:, P_PERIOD],
             self.solver_options, steps_per_cycle=self.steps_per_cycle(params),
+            state_floor=state_floor(),
         )
         return solution, params
 
@@ -604,9 +718,8 @@ class LiverModel(Model):
             status[i] = CONSTRAINT_VIOLATED
             reason[i] = str(broken[i])
         valid = np.flatnonzero(broken == "")
-        for start in range(0, valid.size, self.batch_size):
-            idx = valid[start:start + self.batch_size]
-            self._run_batch({k: v[idx] for k, v in values.items()}, idx, status, reason,
+        if valid.size:
+            self._run_batch({k: v[valid] for k, v in values.items()}, valid, status, reason,
                             outputs, extras)
         return SimulationResult(outputs=outputs, status=status, reason=reason, extras=extras)
 
@@ -614,31 +727,32 @@ class LiverModel(Model):
         """Simulate one batch of valid samples ``idx``; fill the result arrays in place."""
         pre, pre_params = self.preoperative(values)
         pre_values = cycle_values(pre.observed, pre_params)
-        co_target = values["target_cardiac_output"]
-        cal_tol = float(self.settings["calibration"]["tolerance"])
+        thorax = pre.state[:, TH]
         for j, i in enumerate(idx):
             if not pre.finite[j]:
                 status[i], reason[i] = NON_FINITE, "pre-operative simulation became non-finite"
             elif not pre.converged[j]:
-                got = pre_values["cardiac_output"][j]
-                if pre.last_change[j] < self.solver_options.tolerance and not (
-                    abs(got / co_target[j] - 1.0) <= cal_tol
-                ):
+                missed = calibration_misses(values, pre_values, j, self.settings)
+                if pre.last_change[j] < self.solver_options.tolerance and missed:
                     status[i] = CALIBRATION_FAILED
-                    reason[i] = (
-                        f"blood volume calibration missed the target CO {co_target[j]:.4g} "
-                        f"L/min: got {got:.4g} L/min after {pre.cycles[j]} cycles"
-                    )
+                    reason[i] = f"{missed} after {pre.cycles[j]} cycles"
                 else:
                     status[i] = NOT_CONVERGED
                     reason[i] = (
                         f"pre-operative periodic state not reached in {pre.cycles[j]} cycles "
                         f"(residual {pre.residual[j]:.3g})"
                     )
-        good = np.flatnonzero(pre.converged & pre.finite)
+            else:
+                outside = thoracic_pressure_outside_range(
+                    thorax[j], values["target_vena_cava_pressure"][j], self.settings)
+                if outside:
+                    status[i], reason[i] = CALIBRATION_FAILED, outside
+        ok_pre = np.array([status[i] == OK for i in idx], dtype=bool)
+        good = np.flatnonzero(pre.converged & pre.finite & ok_pre)
         for name in OUTPUT_NAMES:
             extras[f"pre_{name}"][idx[good]] = pre_values[name][good]
         extras["stressed_blood_volume_ml"][idx] = stressed_volume(pre.state, pre_params)
+        extras["intrathoracic_pressure_mmhg"][idx] = thorax
         extras["pre_cycles"][idx] = pre.cycles
         extras["pre_liver_resistance_mmhg_s_per_ml"][idx] = pre_params[:, P_R_LIVER]
         if good.size == 0:

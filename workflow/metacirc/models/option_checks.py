@@ -146,7 +146,6 @@ def liver_problems(options: dict[str, Any]) -> list[Problem]:
         check.problems.append(("calibration.intrathoracic_pressure_range_mmhg", bounds,
                                "[low, high] in mmHg with low < high"))
     _periodic_solver(check, "solver")
-    check.number("solver.batch_size", lambda v: v >= 1, ">= 1", integer=True)
     return check.problems
 
 

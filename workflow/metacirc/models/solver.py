@@ -68,14 +68,17 @@ Why this method
   included, is below ``tolerance`` as well. The scale of a state is the larger of its
   magnitude and its range over the beat (states that pass through zero are judged by
   their swing), floored at ``state_floor``. The returned cycle is that last beat.
-- Calibration (optional, :class:`MeanCalibration`): a model may ask that the cycle mean m
-  of one observable reach a target g by adding volume along a given direction d (liver
-  model: stressed blood volume so that the cardiac output meets its target). The solver
-  then accelerates the augmented map G(x) = F(x) + ((g − m(x))/s)·d, s a first guess of
-  dm/dV: a fixed point of G is a periodic state (the volume entries of d sum to one and F
-  keeps volume, so a fixed point has zero volume step) with m = g; Anderson's secant
-  model corrects a rough s. Convergence also asks |m − g| ≤ tolerance·|g| on the final
-  beat itself, a beat run at fixed volume. The volume added is reported.
+- Calibration (optional, :class:`MeanCalibration`): a model may ask that the cycle means
+  m_k of K observables reach targets g_k by moving the state along given directions d_k
+  (liver model: the stressed blood volume so that the cardiac output meets its target, and
+  the intrathoracic pressure, a constant state, so that the vena cava pressure meets its
+  own). The solver then accelerates the augmented map G(x) = F(x) + Σ_k ((g_k − m_k(x))/s_k)·d_k,
+  s_k a first guess of dm_k/d(step): a fixed point of G is a periodic state with every
+  m_k = g_k, provided each d_k moves a quantity that F itself keeps (the blood volume; a
+  constant state), so that a fixed point has zero steps. Anderson's secant model corrects
+  rough s_k and the coupling between the channels. Convergence also asks
+  |m_k − g_k| ≤ tolerance·|g_k| on the final beat itself, a beat run without a step. The
+  accumulated step of each channel is reported.
 """
 
 from __future__ import annotations
@@ -152,23 +155,50 @@ class PeriodicOptions:
 
 @dataclass(frozen=True)
 class MeanCalibration:
-    """Reach a target cycle mean of one observable by adding volume (see module docstring).
+    """Reach target cycle means of K observables by moving the state (see module docstring).
 
-    ``channel``: index of the observable; ``target`` (B,): its target cycle mean, in its
-    unit; ``direction`` (B, n_states): the state change per mL added (its volume entries
-    must sum to 1; for instance each compartment's compliance over the total, so that
-    pressures rise evenly); ``slope`` (B,): first guess of d(cycle mean)/d(added volume), in
-    the observable's unit per mL (its sign must be right; within a factor of two or so is
-    enough); ``tolerance``: relative accuracy required of the final cycle mean;
-    ``max_step_ml``: the largest volume step of one beat, mL.
+    For one channel: ``channel`` the index of the observable; ``target`` (B,) its target
+    cycle mean, in its unit; ``direction`` (B, n_states) the state change per unit step
+    (for a volume, per mL added: entries summing to 1, for instance each compartment's
+    compliance over the total, so that pressures rise evenly); ``slope`` (B,) a first guess
+    of d(cycle mean)/d(step), in the observable's unit per step unit (its sign must be
+    right; within a factor of two or so is enough); ``max_step_ml`` the largest step of one
+    beat (mL for a volume). For K channels: ``channel`` a sequence of K indices, ``target``
+    and ``slope`` (B, K), ``direction`` (B, K, n_states), ``max_step_ml`` a number or K
+    numbers. ``tolerance``: relative accuracy required of every final cycle mean.
     """
 
-    channel: int
+    channel: int | tuple[int, ...]
     target: np.ndarray
     direction: np.ndarray
     slope: np.ndarray
     tolerance: float = 1e-4
-    max_step_ml: float = math.inf
+    max_step_ml: float | tuple[float, ...] = math.inf
+
+    def arrays(self, n_samples: int, n_states: int, n_observed: int) -> tuple[np.ndarray, ...]:
+        """(channels (K,), target (B, K), direction (B, K, n), slope (B, K), max step (K,))."""
+        channels = np.atleast_1d(np.asarray(self.channel, dtype=np.int64))
+        k = channels.size
+        if channels.ndim != 1 or k < 1:
+            raise ValueError(f"MeanCalibration.channel must be an index or a sequence of them, "
+                             f"got {self.channel!r}")
+        bad = channels[(channels < 0) | (channels >= n_observed)]
+        if bad.size:
+            raise ValueError(f"MeanCalibration.channel {int(bad[0])} outside 0..{n_observed - 1}")
+        shapes = {"target": (n_samples, k), "slope": (n_samples, k),
+                  "direction": (n_samples, k, n_states)}
+        out = {}
+        for name, shape in shapes.items():
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if value.size != math.prod(shape):
+                raise ValueError(f"MeanCalibration.{name} has shape {value.shape}; expected "
+                                 f"{shape} (or {shape[:1] + shape[2:]} for one channel)")
+            out[name] = np.ascontiguousarray(value.reshape(shape))
+        if np.any(out["slope"] == 0) or not np.all(np.isfinite(out["slope"])):
+            raise ValueError("MeanCalibration.slope must be finite and non-zero")
+        max_step = np.array(np.broadcast_to(np.asarray(self.max_step_ml, dtype=np.float64),
+                                            (k,)))
+        return channels, out["target"], out["direction"], out["slope"], max_step
 
 
 @dataclass
@@ -182,7 +212,9 @@ class PeriodicSolution:
     no non-finite value met; ``residual`` (B,): the larger of the two convergence measures
     (last change, accelerated step) on the final cycle, relative; ``calibrated`` (B,): the
     calibration target was met on the final cycle (True when no calibration was asked);
-    ``added_volume_ml`` (B,): volume added by the calibration, mL; ``start_time_s`` (B,):
+    ``added_volume_ml`` (B,): the change of the state sum made by the calibration's steps
+    (the volume added, mL, where every state moved is a volume); ``calibration_steps``
+    (B, K): the accumulated step of each calibration channel; ``start_time_s`` (B,):
     time of the start of the final cycle, s; ``last_change`` (B,): the final cycle's
     largest relative state change alone (small with ``calibrated`` False: a periodic state
     that misses the calibration target).
@@ -198,6 +230,7 @@ class PeriodicSolution:
     added_volume_ml: np.ndarray | None = None
     start_time_s: np.ndarray | None = None
     last_change: np.ndarray | None = None
+    calibration_steps: np.ndarray | None = None
 
 
 @numba.njit(cache=True)
@@ -257,12 +290,14 @@ def _cycle_mean(obs, channel):
 
 
 @numba.njit(cache=True)
-def _anderson_step(res_mem, val_mem, add_mem, count, scale, out, max_amplification):
+def _anderson_step(res_mem, val_mem, add_mem, count, scale, out, added_out,
+                   max_amplification):
     """Anderson (type II) step from the last ``count`` residuals r_j and map values G_j.
 
     With D_j = (r_{j+1} − r_j)/scale, solves min |r_last/scale − Σ γ_j D_j| by modified
     Gram–Schmidt (dropping nearly dependent columns) and writes
-    x = G_last − Σ γ_j (G_{j+1} − G_j) to ``out``. Returns (ok, added volume of ``out``).
+    x = G_last − Σ γ_j (G_{j+1} − G_j) to ``out``, and the same combination of the
+    calibration steps ``add_mem`` (depth, K) to ``added_out`` (K,). Returns ``ok``.
     ``ok`` is False when the weights are not finite or their magnitudes, written as the
     equivalent affine weights α (Σα = 1, x = Σ α_j G_j), sum to more than
     ``max_amplification``.
@@ -316,34 +351,41 @@ def _anderson_step(res_mem, val_mem, add_mem, count, scale, out, max_amplificati
     for j in range(1, q):
         amplification += abs(gamma[j] - gamma[j - 1])
     if not (amplification <= max_amplification):
-        return False, 0.0
+        return False
     for i in range(n):
         acc = val_mem[last, i]
         for j in range(q):
             acc -= gamma[j] * (val_mem[j + 1, i] - val_mem[j, i])
         out[i] = acc
-    added = add_mem[last]
-    for j in range(q):
-        added -= gamma[j] * (add_mem[j + 1] - add_mem[j])
-    return _all_finite(out) and math.isfinite(added), added
+    for c in range(add_mem.shape[1]):
+        acc = add_mem[last, c]
+        for j in range(q):
+            acc -= gamma[j] * (add_mem[j + 1, c] - add_mem[j, c])
+        added_out[c] = acc
+    return _all_finite(out) and _all_finite(added_out)
 
 
 @numba.njit(cache=True)
 def _solve_one(rhs, observe, y, p, period, n_steps, obs_every, max_cycles, tol, memory, warmup,
                floor, max_amplification, cal_channel, cal_target, cal_direction, cal_slope,
-               cal_tol, cal_max_step, obs, start_state):
+               cal_tol, cal_max_step, obs, start_state, added):
     """Periodic solve of one sample. ``y`` holds the initial state and is overwritten.
 
-    Returns (cycles, converged, finite, residual, calibrated, added_volume, start_time,
-    last_change); the final cycle's observables are in ``obs`` and its initial state in
-    ``start_state``.
+    ``floor`` (n,) is each state's smallest scale; the calibration has K = len(cal_channel)
+    channels (0: none), ``cal_target``/``cal_slope`` (K,), ``cal_direction`` (K, n),
+    ``cal_max_step`` (K,). Returns (cycles, converged, finite, residual, calibrated,
+    start_time, last_change); the final cycle's observables are in ``obs``, its initial
+    state in ``start_state`` and the accumulated calibration steps in ``added`` (K,).
     """
     n = y.shape[0]
     h = period / n_steps
     depth = max(memory, 1) + 1
     res_mem = np.empty((depth, n))
     val_mem = np.empty((depth, n))
-    add_mem = np.empty(depth)
+    n_cal = cal_channel.shape[0]
+    add_mem = np.empty((depth, n_cal))
+    steps = np.zeros(n_cal)
+    next_added = np.zeros(n_cal)
     k1 = np.empty(n)
     k2 = np.empty(n)
     k3 = np.empty(n)
@@ -354,8 +396,9 @@ def _solve_one(rhs, observe, y, p, period, n_steps, obs_every, max_cycles, tol, 
     scale = np.empty(n)
     mapped = np.empty(n)
     proposal = np.empty(n)
-    calibrating = cal_channel >= 0
-    added = 0.0
+    calibrating = n_cal > 0
+    for c in range(n_cal):
+        added[c] = 0.0
     count = 0
     previous_norm = math.inf
     cycles = 0
@@ -379,21 +422,24 @@ def _solve_one(rhs, observe, y, p, period, n_steps, obs_every, max_cycles, tol, 
         # y now holds F(x): the state one beat after x = start_state.
         change = 0.0
         for i in range(n):
-            s = max(abs(y[i]), hi[i] - lo[i], floor)
+            s = max(abs(y[i]), hi[i] - lo[i], floor[i])
             scale[i] = s
             change = max(change, abs(y[i] - start_state[i]) / s)
-        # The map G(x) = F(x) + ΔA(x)·direction, ΔA the calibration's volume step.
-        step_volume = 0.0
+        # The map G(x) = F(x) + Σ_k ΔA_k(x)·direction_k, ΔA_k the calibration's steps.
         mean_ok = True
-        if calibrating:
-            mean = _cycle_mean(obs, cal_channel)
-            mean_ok = abs(mean - cal_target) <= cal_tol * abs(cal_target)
+        for c in range(n_cal):
+            mean = _cycle_mean(obs, cal_channel[c])
+            if not abs(mean - cal_target[c]) <= cal_tol * abs(cal_target[c]):
+                mean_ok = False
+            steps[c] = 0.0
             if cycles > warmup:
-                step_volume = (cal_target - mean) / cal_slope
-                step_volume = min(max(step_volume, -cal_max_step), cal_max_step)
+                steps[c] = min(max((cal_target[c] - mean) / cal_slope[c], -cal_max_step[c]),
+                               cal_max_step[c])
         norm_sq = 0.0
         for i in range(n):
-            mapped[i] = y[i] + step_volume * cal_direction[i] if calibrating else y[i]
+            mapped[i] = y[i]
+            for c in range(n_cal):
+                mapped[i] += steps[c] * cal_direction[c, i]
             r = (mapped[i] - start_state[i]) / scale[i]
             norm_sq += r * r
         norm = math.sqrt(norm_sq)
@@ -406,26 +452,29 @@ def _solve_one(rhs, observe, y, p, period, n_steps, obs_every, max_cycles, tol, 
                 for i in range(n):
                     res_mem[j, i] = res_mem[j + 1, i]
                     val_mem[j, i] = val_mem[j + 1, i]
-                add_mem[j] = add_mem[j + 1]
+                for c in range(n_cal):
+                    add_mem[j, c] = add_mem[j + 1, c]
             count -= 1
         for i in range(n):
             res_mem[count, i] = mapped[i] - start_state[i]
             val_mem[count, i] = mapped[i]
-        add_mem[count] = added + step_volume
+        for c in range(n_cal):
+            add_mem[count, c] = added[c] + steps[c]
+            next_added[c] = added[c] + steps[c]
         count += 1
         accelerated = False
-        next_added = added + step_volume
         if memory >= 1 and count >= 2 and cycles > warmup:
-            accelerated, next_added = _anderson_step(res_mem, val_mem, add_mem, count, scale,
-                                                     proposal, max_amplification)
+            accelerated = _anderson_step(res_mem, val_mem, add_mem, count, scale, proposal,
+                                         next_added, max_amplification)
             if not accelerated:
                 # Keep only the newest pair and take a plain step.
                 for i in range(n):
                     res_mem[0, i] = res_mem[count - 1, i]
                     val_mem[0, i] = val_mem[count - 1, i]
-                add_mem[0] = add_mem[count - 1]
+                for c in range(n_cal):
+                    add_mem[0, c] = add_mem[count - 1, c]
+                    next_added[c] = added[c] + steps[c]
                 count = 1
-                next_added = added + step_volume
         if not accelerated:
             for i in range(n):
                 proposal[i] = mapped[i]
@@ -444,8 +493,9 @@ def _solve_one(rhs, observe, y, p, period, n_steps, obs_every, max_cycles, tol, 
             calibrated = mean_ok
         for i in range(n):
             y[i] = proposal[i]
-        added = next_added
-    return cycles, converged, finite, residual, calibrated, added, start_time, change
+        for c in range(n_cal):
+            added[c] = next_added[c]
+    return cycles, converged, finite, residual, calibrated, start_time, change
 
 
 _KERNEL_SIGNATURE = types.void(
@@ -460,14 +510,14 @@ _KERNEL_SIGNATURE = types.void(
     types.float64,  # tolerance
     types.int64,  # acceleration window
     types.int64,  # warm-up cycles
-    types.float64,  # state floor
+    types.float64[::1],  # state floor (n_states,)
     types.float64,  # max amplification
-    types.int64,  # calibration channel (-1: none)
-    types.float64[::1],  # calibration target (B,)
-    types.float64[:, ::1],  # calibration direction (B, n_states)
-    types.float64[::1],  # calibration slope (B,)
+    types.int64[::1],  # calibration channels (K,), K = 0: none
+    types.float64[:, ::1],  # calibration target (B, K)
+    types.float64[:, :, ::1],  # calibration direction (B, K, n_states)
+    types.float64[:, ::1],  # calibration slope (B, K)
     types.float64,  # calibration tolerance
-    types.float64,  # calibration max step
+    types.float64[::1],  # calibration max step (K,)
     types.float64[:, ::1],  # out: state (B, n_states)
     types.float64[:, :, ::1],  # out: observed (B, S+1, n_observed)
     types.int64[::1],  # out: cycles
@@ -475,7 +525,7 @@ _KERNEL_SIGNATURE = types.void(
     types.boolean[::1],  # out: finite
     types.float64[::1],  # out: residual
     types.boolean[::1],  # out: calibrated
-    types.float64[::1],  # out: added volume
+    types.float64[:, ::1],  # out: accumulated calibration steps (B, K)
     types.float64[::1],  # out: start time of the final cycle
     types.float64[::1],  # out: last change
 )
@@ -491,21 +541,18 @@ def _solve_batch(rhs, observe, y0, params, period, n_steps, n_samples_grid, max_
     for b in numba.prange(n_samples):
         y = y0[b].copy()
         p = params[b].copy()
-        target = cal_target[b] if cal_channel >= 0 else 0.0
-        slope = cal_slope[b] if cal_channel >= 0 else 0.0
-        direction = cal_direction[b] if cal_channel >= 0 else cal_direction[0]
         result = _solve_one(rhs, observe, y, p, period[b], n_steps[b],
                             n_steps[b] // n_samples_grid, max_cycles, tol,
-                            window, warmup, floor, max_amplification, cal_channel, target,
-                            direction, slope, cal_tol, cal_max_step, observed[b], state[b])
+                            window, warmup, floor, max_amplification, cal_channel,
+                            cal_target[b], cal_direction[b], cal_slope[b], cal_tol,
+                            cal_max_step, observed[b], state[b], added[b])
         cycles[b] = result[0]
         converged[b] = result[1]
         finite[b] = result[2]
         residual[b] = result[3]
         calibrated[b] = result[4]
-        added[b] = result[5]
-        start_time[b] = result[6]
-        last_change[b] = result[7]
+        start_time[b] = result[5]
+        last_change[b] = result[6]
 
 
 def steps_for_time_constant(
@@ -550,6 +597,7 @@ def solve_periodic(
     options: PeriodicOptions = PeriodicOptions(),
     calibration: MeanCalibration | None = None,
     steps_per_cycle: np.ndarray | None = None,
+    state_floor: np.ndarray | None = None,
 ) -> PeriodicSolution:
     """Integrate every sample to its periodic steady state; see the module docstring.
 
@@ -560,7 +608,9 @@ def solve_periodic(
     ``steps_per_cycle``: optional (B,) RK4 steps per beat for each sample (each a positive
     multiple of ``options.samples_per_cycle``), for a model that knows some samples are
     stiffer than the rest (see :func:`steps_for_time_constant`); default
-    ``options.steps_per_cycle`` for all.
+    ``options.steps_per_cycle`` for all; ``state_floor``: optional (n_states,) smallest scale
+    of each state in the convergence test, in the state's unit, for a state that may sit
+    near zero without a swing (a constant pressure); default ``options.state_floor``.
     Never raises for a sample: a failing one is reported in ``converged``/``finite``.
     """
     y0 = np.ascontiguousarray(y0, dtype=np.float64)
@@ -585,27 +635,20 @@ def solve_periodic(
     _compile(observe)
     s = options.samples_per_cycle
     if calibration is None:
-        channel = -1
-        target = np.zeros(1)
-        direction = np.zeros((1, n_states))
-        slope = np.zeros(1)
+        channel = np.zeros(0, dtype=np.int64)
+        target = np.zeros((n_samples, 0))
+        direction = np.zeros((n_samples, 0, n_states))
+        slope = np.zeros((n_samples, 0))
         cal_tol = 0.0
-        max_step = 0.0
+        max_step = np.zeros(0)
     else:
-        channel = int(calibration.channel)
-        if not 0 <= channel < n_observed:
-            raise ValueError(
-                f"MeanCalibration.channel {channel} outside 0..{n_observed - 1}"
-            )
-        target = np.ascontiguousarray(calibration.target, dtype=np.float64).reshape(n_samples)
-        direction = np.ascontiguousarray(calibration.direction, dtype=np.float64).reshape(
-            n_samples, n_states
-        )
-        slope = np.ascontiguousarray(calibration.slope, dtype=np.float64).reshape(n_samples)
-        if np.any(slope == 0) or not np.all(np.isfinite(slope)):
-            raise ValueError("MeanCalibration.slope must be finite and non-zero")
+        channel, target, direction, slope, max_step = calibration.arrays(
+            n_samples, n_states, n_observed)
         cal_tol = float(calibration.tolerance)
-        max_step = float(calibration.max_step_ml)
+    if state_floor is None:
+        floor = np.full(n_states, options.state_floor)
+    else:
+        floor = np.ascontiguousarray(state_floor, dtype=np.float64).reshape(n_states)
     if steps_per_cycle is None:
         steps = np.full(n_samples, options.steps_per_cycle, dtype=np.int64)
     else:
@@ -622,15 +665,17 @@ def solve_periodic(
     finite = np.zeros(n_samples, dtype=np.bool_)
     residual = np.empty(n_samples)
     calibrated = np.zeros(n_samples, dtype=np.bool_)
-    added = np.zeros(n_samples)
+    added = np.zeros((n_samples, channel.size))
     start_time = np.zeros(n_samples)
     last_change = np.full(n_samples, np.inf)
     if n_samples:
         _solve_batch(rhs, observe, y0, params, period, steps, s, options.max_cycles,
                      options.tolerance,
-                     options.acceleration_window, options.warmup_cycles, options.state_floor,
+                     options.acceleration_window, options.warmup_cycles, floor,
                      options.max_amplification, channel, target, direction, slope, cal_tol,
                      max_step, state, observed, cycles, converged, finite, residual,
                      calibrated, added, start_time, last_change)
+    added_volume = np.einsum("bk,bki->b", added, direction) if channel.size else np.zeros(
+        n_samples)
     return PeriodicSolution(state, observed, cycles, converged, finite, residual, calibrated,
-                            added, start_time, last_change)
+                            added_volume, start_time, last_change, added)
