@@ -1,9 +1,11 @@
 """Study configuration: validation against the schema and per-model settings.
 
-The Snakefile validates ``config/config.yaml`` with ``snakemake.utils.validate``; this
-module does the same check outside Snakemake (for tests and for the Python API) with
-messages that name the field, and resolves each model's settings from the global sections
-and the model's own overrides, so that rules read one settled value.
+The workflow (``workflow/rules/common.smk``) validates the study with
+:func:`validate_config` against ``workflow/schemas/config.schema.yaml``, listing every error
+with its field and what it allows, then checks each model's options and parameter-space
+file (:func:`check_models`) before any job runs; tests and the Python API call the same
+functions. The module also resolves each model's settings from the global sections and
+the model's own overrides, so that rules read one settled value.
 """
 
 from __future__ import annotations
