@@ -36,7 +36,6 @@ def _study_copy(repo: Path, target: Path, study: str | None = None) -> Path:
     """A copy of the workflow with the tiny study of ``.test`` (or ``study``), the top-level
     profile link and the Makefile, as a user's checkout has them."""
     workdir = copy_workflow(repo, target)
-    (workdir / "profiles").symlink_to(os.readlink(repo / "profiles"))
     shutil.copy(repo / "Makefile", workdir / "Makefile")
     text = study if study is not None else (repo / ".test" / "config" / "config.yaml").read_text()
     (workdir / "config" / "config.yaml").write_text(text)

@@ -2,18 +2,25 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
-PARTS = ("Snakefile", "config", "workflow", "envs")
+PARTS = ("Snakefile", "config", "workflow", "envs", "profiles")
 
 
 def copy_workflow(repo: Path, target: Path) -> Path:
-    """Copy the Snakefile, config, workflow and envs of ``repo`` into ``target``."""
+    """Copy the Snakefile, config, workflow, envs and profiles of ``repo`` into ``target``.
+
+    A link (``profiles`` -> ``workflow/profiles``) is copied as the same link, so that a
+    copy, like a checkout, loads the default profile by itself.
+    """
     target.mkdir(parents=True, exist_ok=True)
     for part in PARTS:
         source = repo / part
-        if source.is_dir():
+        if source.is_symlink():
+            (target / part).symlink_to(os.readlink(source))
+        elif source.is_dir():
             shutil.copytree(source, target / part, ignore=shutil.ignore_patterns("__pycache__"))
         else:
             shutil.copy(source, target / part)
