@@ -6,8 +6,9 @@ import numba
 import numpy as np
 import pandas as pd
 import pytest
+from metacirc.filtering import runs_by_status
 from metacirc.models import load_model, pah
-from metacirc.models.base import NOT_CONVERGED, OK
+from metacirc.models.base import NOT_CONVERGED, OK, STATUSES, TOO_STIFF
 from metacirc.models.components import fibre
 from metacirc.models.solver import PeriodicOptions, solve_periodic
 from scipy.optimize import least_squares
@@ -24,6 +25,11 @@ PATIENT = {
     "lv_stroke_volume": (51.0, 0.08),
     "rv_stroke_volume": (51.0, 0.08),
 }
+
+#: A stiff sample (strong, thin-walled ventricles, low valve resistance, slow heart): its
+#: rate times step is above the limit at 600 steps per beat, below it at 1200.
+STIFF = dict(ventricular_max_active_stress=250.0, outflow_valve_resistance=0.02,
+             heart_rate=70.0, lv_wall_volume=50.0, lv_unloaded_volume=20.0)
 
 #: Shared sarcomere constants of the yaml defaults, for the component tests.
 SARCOMERE = dict(l_s0_um=1.9, e_a_per_um=20.0, a_l_per_um=2.0, l_c0_um=1.5, tau_r_s=0.075,
@@ -198,9 +204,7 @@ def test_batch_composition_does_not_change_results(post):
     table = design(post, 8, seed=31, full=True)
     # A stiff sample (strong, thin-walled ventricles, low valve resistance, slow heart)
     # so that the per-sample step refinement is exercised too.
-    stiff = {p.name: p.default for p in post.inputs}
-    stiff.update(ventricular_max_active_stress=250.0, outflow_valve_resistance=0.02,
-                 heart_rate=70.0, lv_wall_volume=50.0, lv_unloaded_volume=20.0)
+    stiff = {p.name: p.default for p in post.inputs} | STIFF
     table = pd.concat([table, pd.DataFrame([stiff])], ignore_index=True)
     whole = post.simulate(table)
     assert (whole["steps_per_cycle"] > 600).any()
@@ -230,6 +234,100 @@ def test_failed_samples_get_a_status_and_reason():
     assert result[list(pah.OUTPUT_NAMES)].isna().all().all()
 
 
+def test_a_sample_still_too_stiff_at_the_step_cap_gets_its_own_status(post):
+    """Above the stiffness limit at max_steps_per_cycle: ``too_stiff``, not ``ok``, with
+    the fastest time constant and the steps per beat it would need."""
+    capped = load_model("pah", options={"max_steps_per_cycle": 600})
+    defaults = {p.name: p.default for p in post.inputs}
+    table = pd.DataFrame([defaults | STIFF, defaults])
+    result = capped.simulate(table)
+    assert list(result["status"]) == [TOO_STIFF, OK], result["reason"].tolist()
+    assert result.loc[0, list(pah.OUTPUT_NAMES)].isna().all()
+    step_s = 60.0 / STIFF["heart_rate"] / 600
+    tau_ms = 1e3 * step_s / result.loc[0, "stiffness_step"]
+    assert result.loc[0, "stiffness_step"] > capped.settings["stiffness_limit"]
+    assert f"time constant {tau_ms:.3g} ms" in result.loc[0, "reason"]
+    assert "1200 steps per beat" in result.loc[0, "reason"]
+    # With the shipped cap the same sample is refined and ok.
+    refined = post.simulate(table.iloc[[0]])
+    assert refined.loc[0, "status"] == OK and refined.loc[0, "steps_per_cycle"] == 1200
+    assert TOO_STIFF in STATUSES
+
+
+def test_filter_report_counts_every_status():
+    counts = pd.DataFrame({"status": ["ok", "too_stiff", "odd"], "count": [7, 2, 1],
+                           "fraction": [0.7, 0.2, 0.1]})
+    table = runs_by_status(counts)
+    assert list(table["status"]) == [*STATUSES, "odd"]
+    by_status = table.set_index("status")
+    assert by_status.loc["too_stiff", "count"] == 2 and by_status.loc[NOT_CONVERGED, "count"] == 0
+    assert by_status["fraction"].sum() == pytest.approx(1.0)
+
+
+# ----------------------------------------------------------------------------- flow balance
+
+
+def test_no_shunt_balances_flows_to_1e4_on_random_samples(pre, post):
+    """Qp:Qs is 1 within 1e-4 without a shunt, on samples over the whole design, and the
+    final beat's mean flows balance within 1e-4 with one."""
+    result = pre.simulate(design(pre, 40, seed=51))
+    assert (result["status"] == OK).all()
+    assert np.abs(result["qp_qs_ratio"] - 1.0).max() <= 1e-4
+    # Without a shunt the volume-based imbalance is Qp:Qs - 1 (to the trapezoid's error).
+    np.testing.assert_allclose(result["flow_imbalance"], result["qp_qs_ratio"] - 1.0,
+                               rtol=0, atol=2e-6)
+    shunted = post.simulate(design(post, 40, seed=52))
+    assert (shunted["status"] == OK).all()
+    assert np.abs(shunted["flow_imbalance"]).max() <= 1e-4
+
+
+def test_flow_imbalance_is_the_beats_mean_flow_balance(post):
+    """One beat far from the periodic state, finely sampled: the volume-based imbalance is
+    (Q_p + Q_shunt - Q_s)/Q_s of the beat's mean flows."""
+    params, y0 = pah.prepare_batch(full_values(post, design(post, 3, seed=53)))
+    one = PeriodicOptions(max_cycles=1, steps_per_cycle=2400, samples_per_cycle=2400,
+                          acceleration_window=0)
+    beat = solve_periodic(pah.pah_rhs, pah.pah_observe, pah.N_OBSERVED, y0, params,
+                          params[:, pah.PERIOD], one)
+    imbalance = pah.flow_imbalance(beat.observed, params[:, pah.PERIOD])
+    flows = pah.cycle_outputs(beat.observed)
+    q_s = flows["systemic_flow_ml_s"]
+    by_flows = (flows["pulmonary_flow_ml_s"] + flows["mean_shunt_flow_ml_s"] - q_s) / q_s
+    assert np.all(np.abs(imbalance) > 1e-2)
+    np.testing.assert_allclose(imbalance, by_flows, rtol=1e-3)
+
+
+def test_flow_balance_continues_what_the_state_test_let_through():
+    """At the old state tolerance (1e-3) some samples pass the state test with Qp:Qs off 1
+    by more than 1e-4; the balance test continues those (and only those) to 1e-4."""
+    loose = load_model("pah", variant="pre", options={"tolerance": 1e-3})
+    values = full_values(loose, design(loose, 30, seed=54))
+    no_test = {"tolerance": 1e-3, "flow_balance_tolerance": None}
+    unchecked = load_model("pah", variant="pre", options=no_test).solve(values)
+    checked = loose.solve(values)
+    missed = np.abs(unchecked.flow_imbalance) > 1e-4
+    assert missed.any() and not missed.all()
+    assert checked.balanced.all() and np.abs(checked.flow_imbalance).max() <= 1e-4
+    assert (checked.state_tolerance[missed] < 1e-3).all()
+    assert (checked.state_tolerance[~missed] == 1e-3).all()
+    assert (checked.cycles[missed] > unchecked.cycles[missed]).all()
+    np.testing.assert_array_equal(checked.observed[~missed], unchecked.observed[~missed])
+    # A continued sample's result does not depend on its batch either.
+    rows = np.flatnonzero(missed)[::-1]
+    alone = loose.solve({name: column[rows] for name, column in values.items()})
+    np.testing.assert_array_equal(alone.observed, checked.observed[rows])
+    np.testing.assert_array_equal(alone.cycles, checked.cycles[rows])
+
+
+def test_unbalanced_flows_after_the_continuation_are_not_converged():
+    strict = load_model("pah", variant="pre", options={"flow_balance_tolerance": 1e-14})
+    result = strict.simulate(design(strict, 2, seed=55))
+    assert (result["status"] == NOT_CONVERGED).all(), result["reason"].tolist()
+    assert result["reason"].str.contains("mean flows of the final beat do not balance").all()
+    assert result["reason"].str.contains("flow_balance_tolerance 1e-14").all()
+    assert result[list(pah.OUTPUT_NAMES)].isna().all().all()
+
+
 # ----------------------------------------------------------------------------- shunt
 
 
@@ -239,7 +337,7 @@ def test_no_shunt_balances_flows_and_a_shunt_unloads_the_right_heart(pre, post):
     before = pre.simulate(table.iloc[[0]])
     after = post.simulate(table)
     assert (before["status"] == OK).all() and (after["status"] == OK).all()
-    assert before["qp_qs_ratio"].iloc[0] == pytest.approx(1.0, abs=2e-3)
+    assert before["qp_qs_ratio"].iloc[0] == pytest.approx(1.0, abs=1e-4)
     assert before["mean_shunt_flow_ml_s"].iloc[0] == 0.0
     assert (after["qp_qs_ratio"] < 0.95).all()
     assert (after["mean_shunt_flow_ml_s"] > 0).all()

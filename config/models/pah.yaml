@@ -538,12 +538,20 @@ options:
   shunt_origin: main_pa
   # Periodic solver (metacirc.models.solver.PeriodicOptions): beats at most, relative
   # tolerance of the periodic state, RK4 steps per beat, output grid points per beat.
+  # tolerance 1e-4 (1e-3 left Qp:Qs up to 2e-3 off 1 without a shunt; 1e-4 costs about
+  # one beat more per run, see benchmarks/results/bench_pah.json).
   max_cycles: 60
-  tolerance: 1.0e-3
+  tolerance: 1.0e-4
   steps_per_cycle: 600
   samples_per_cycle: 200
   # Per-sample step refinement (pah.solve): a sample whose estimated fastest valve-coupled
   # rate times the step exceeds stiffness_limit (or that fails) is solved again with twice
-  # the steps, up to max_steps_per_cycle.
+  # the steps, up to max_steps_per_cycle; one still above the limit there gets the status
+  # too_stiff (its reason gives the fastest time constant and the steps it would need).
   stiffness_limit: 3.0
   max_steps_per_cycle: 4800
+  # Flow balance (pah.solve): a periodic sample whose final beat's mean flows miss
+  # (Q_p + Q_shunt - Q_s)/Q_s = 0 (Qp:Qs = 1 without a shunt) by more than this is
+  # continued with a ten times tighter tolerance, up to three times; if still off, it is
+  # not_converged (null: no test).
+  flow_balance_tolerance: 1.0e-4

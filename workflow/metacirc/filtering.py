@@ -3,7 +3,9 @@
 Each scalar output may carry a physiological range ``[low, high]`` (``config/models``, or
 overridden per study). A sample is physiological when its status is ``ok`` and every
 ranged output lies inside its range. The report counts, per range, the ``ok`` samples it
-removes (a sample outside several ranges counts for each) and those it alone removes.
+removes (a sample outside several ranges counts for each) and those it alone removes;
+:func:`runs_by_status` counts the runs of every status a model can give (the failed ones
+never reach the ranges), so that a status no run got shows as zero.
 """
 
 from __future__ import annotations
@@ -11,8 +13,25 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from metacirc.models.base import OK
+from metacirc.models.base import OK, STATUSES
 from metacirc.parameters import ParameterSpace
+
+
+def runs_by_status(counts: pd.DataFrame) -> pd.DataFrame:
+    """Runs per status (``status, count, fraction``) for every status of
+    :data:`metacirc.models.base.STATUSES`, in that order and zeros included, then any
+    other status found in ``counts`` (a table of :func:`metacirc.simulation.status_counts`).
+    """
+    found = dict(zip(counts["status"].astype(str), counts["count"].astype(int), strict=True))
+    order = [*STATUSES, *sorted(set(found) - set(STATUSES))]
+    total = sum(found.values())
+    return pd.DataFrame(
+        {
+            "status": order,
+            "count": [found.get(s, 0) for s in order],
+            "fraction": [found.get(s, 0) / total if total else 0.0 for s in order],
+        }
+    )
 
 
 def outside_ranges(table: pd.DataFrame, space: ParameterSpace) -> pd.DataFrame:

@@ -30,7 +30,11 @@ NOT_CONVERGED = "not_converged"
 NON_FINITE = "non_finite"
 CONSTRAINT_VIOLATED = "constraint_violated"
 CALIBRATION_FAILED = "calibration_failed"
-STATUSES = (OK, INVALID_INPUT, NOT_CONVERGED, NON_FINITE, CONSTRAINT_VIOLATED, CALIBRATION_FAILED)
+#: Still stiffer than the explicit step resolves at the model's step cap (its reason names
+#: the fastest time constant and the step it would need).
+TOO_STIFF = "too_stiff"
+STATUSES = (OK, INVALID_INPUT, NOT_CONVERGED, NON_FINITE, CONSTRAINT_VIOLATED, CALIBRATION_FAILED,
+            TOO_STIFF)
 
 
 @dataclass

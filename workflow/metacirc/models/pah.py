@@ -52,7 +52,17 @@ single-fibre chamber is stiff (its series elastic element gives ∂p/∂V of ten
 and, through an open valve, limits the explicit step; how much depends on the sample.
 :func:`solve` therefore refines the step per sample: a sample whose estimated fastest rate
 times the step exceeds ``stiffness_limit`` (or which fails) is solved again with twice the
-steps. Outputs: :func:`cycle_outputs`.
+steps; one still above the limit at ``max_steps_per_cycle`` gets the status ``too_stiff``.
+
+Periodic state: the solver's test bounds each state's drift over the final beat by
+``tolerance`` of its own scale, but Qp:Qs, the ratio of two mean flows, rests on the drift of
+seven volumes together against the stroke volume (1e-3 left Qp:Qs up to 2e-3 off 1 without
+a shunt). :func:`solve` therefore also tests the quantity itself: the final beat's mean-flow
+balance (Q_p + Q_shunt − Q_s)/Q_s, taken exactly from the volumes (:func:`flow_imbalance`),
+must be within ``flow_balance_tolerance`` (1e-4); a sample that misses it is continued with a
+tighter state tolerance. With ``tolerance`` 1e-4 the continuation is rarely needed (none of
+1,200 default-design samples), and each run costs about one beat more than at 1e-3.
+Outputs: :func:`cycle_outputs`.
 """
 
 from __future__ import annotations
@@ -67,6 +77,7 @@ from metacirc.models.base import (
     NON_FINITE,
     NOT_CONVERGED,
     OK,
+    TOO_STIFF,
     Model,
     SimulationResult,
     ok_status,
@@ -82,7 +93,12 @@ from metacirc.models.components.vessels import MMHG_IN_DYN_CM2, quadratic_resist
 from metacirc.models.interfaces import PAH
 from metacirc.models.option_checks import SHUNT_ORIGINS
 from metacirc.models.options import settle_options
-from metacirc.models.solver import PeriodicOptions, model_function, solve_periodic
+from metacirc.models.solver import (
+    PeriodicOptions,
+    PeriodicSolution,
+    model_function,
+    solve_periodic,
+)
 
 # --------------------------------------------------------------------------------------
 # Inputs: every parameter of the model, in the order of the parameter row, declared in
@@ -138,11 +154,11 @@ OBSERVABLE_NAMES: tuple[str, ...] = (
     "rv_volume_ml", "lv_volume_ml", "aortic_pressure_mmhg", "pa_pressure_mmhg",
     "shunt_gradient_mmhg", "pulmonary_flow_ml_s", "systemic_flow_ml_s", "shunt_flow_ml_s",
     "lv_pressure_mmhg", "rv_pressure_mmhg", "la_pressure_mmhg", "ra_pressure_mmhg",
-    "stiffness_per_s",
+    "stiffness_per_s", "left_side_volume_ml",
 )
 (
     O_V_RV, O_V_LV, O_P_AO, O_P_PA, O_DP_SHUNT, O_Q_P, O_Q_S, O_Q_SHUNT,
-    O_P_LV, O_P_RV, O_P_LA, O_P_RA, O_STIFFNESS,
+    O_P_LV, O_P_RV, O_P_LA, O_P_RA, O_STIFFNESS, O_LEFT_SIDE_VOLUME,
 ) = range(len(OBSERVABLE_NAMES))
 N_OBSERVED = len(OBSERVABLE_NAMES)
 
@@ -264,6 +280,11 @@ def _evaluate(t, y, p, dydt, obs, with_observables):
             (e_la + p[E_PV]) * p[G_PV],
             (e_ra + p[E_SV]) * p[G_SV],
         )
+        # Blood between the lungs' and the systemic beds' distal resistances (mL): it
+        # gains Q_p + Q_shunt − Q_s, so its change over a beat is that beat's mean-flow
+        # imbalance times the period, exactly (see flow_imbalance).
+        obs[O_LEFT_SIDE_VOLUME] = (y[S_PV] + y[S_LA] + y[S_LV] + y[S_AA] + y[S_DA]
+                                   + y[S_UB] + y[S_LB])
 
 
 @model_function
@@ -400,6 +421,27 @@ def prepare_batch(
     return params, y0
 
 
+#: Continuation rounds of a sample whose final beat misses the flow balance (see
+#: :func:`solve`); each divides the state tolerance by :data:`BALANCE_TIGHTENING`.
+BALANCE_ROUNDS = 3
+BALANCE_TIGHTENING = 10.0
+
+
+def flow_imbalance(observed: np.ndarray, period_s: np.ndarray) -> np.ndarray:
+    """Mean-flow imbalance (Q_p + Q_shunt − Q_s)/Q_s of the final beat (B,), dimensionless.
+
+    Q_p, Q_s: the beat's mean flows through the lungs' and the systemic beds' distal
+    resistances, Q_shunt the shunt's (PA to aorta). Taken as the change over the beat of
+    the blood between those resistances (observable ``left_side_volume_ml``, which gains
+    Q_p + Q_shunt − Q_s), over the period (s) times the mean Q_s: exact for the integrated
+    beat, where the mean of the sampled shunt flow (sharp systolic peaks on 200 points)
+    is off by a few 1e-4 of Q_s. Zero on the periodic state; without a shunt it is
+    Qp:Qs − 1 (to the trapezoid error of the two smooth bed flows, about 1e-6).
+    """
+    gained_ml = observed[:, -1, O_LEFT_SIDE_VOLUME] - observed[:, 0, O_LEFT_SIDE_VOLUME]
+    return gained_ml / (period_s * co.cycle_mean(observed, O_Q_S))
+
+
 @dataclass
 class PahSolution:
     """Periodic solution of a batch, each sample at the step count it needed.
@@ -407,8 +449,13 @@ class PahSolution:
     The fields of :class:`~metacirc.models.solver.PeriodicSolution` (``state``,
     ``observed``, ``cycles``, ``converged``, ``finite``, ``residual``), plus ``params``
     and ``y0`` (the parameter rows and initial states), ``steps_per_cycle`` (B,) RK4 steps
-    per beat used, and ``stiffness_step`` (B,): the largest estimated relaxation rate of a
-    valve-coupled mode over the final beat (observable ``stiffness_per_s``) times the step.
+    per beat used, ``stiffness_step`` (B,): the largest estimated relaxation rate of a
+    valve-coupled mode over the final beat (observable ``stiffness_per_s``) times the step,
+    ``too_stiff`` (B,): finite, but ``stiffness_step`` still above the stiffness limit at
+    the step cap, ``flow_imbalance`` (B,): :func:`flow_imbalance` of the final beat,
+    ``balanced`` (B,): it is within the flow-balance tolerance (True without one), and
+    ``state_tolerance`` (B,): the periodic state tolerance of the final solve (tightened by
+    the flow-balance continuation).
     """
 
     state: np.ndarray
@@ -421,6 +468,47 @@ class PahSolution:
     y0: np.ndarray
     steps_per_cycle: np.ndarray
     stiffness_step: np.ndarray
+    too_stiff: np.ndarray
+    flow_imbalance: np.ndarray
+    balanced: np.ndarray
+    state_tolerance: np.ndarray
+
+
+def _solve_balanced(
+    y0: np.ndarray,
+    params: np.ndarray,
+    options: PeriodicOptions,
+    flow_balance_tolerance: float | None,
+) -> tuple[PeriodicSolution, np.ndarray, np.ndarray]:
+    """Periodic solve with ``options``, then the flow-balance continuation (see :func:`solve`).
+
+    Returns the solution (``cycles`` counting every beat integrated), each sample's
+    :func:`flow_imbalance` and the state tolerance of its final solve.
+    """
+    period = params[:, PERIOD]
+    sol = solve_periodic(pah_rhs, pah_observe, N_OBSERVED, y0, params, period, options)
+    imbalance = flow_imbalance(sol.observed, period)
+    tolerance = np.full(len(period), options.tolerance)
+    if flow_balance_tolerance is None:
+        return sol, imbalance, tolerance
+    state_tolerance = options.tolerance
+    for _ in range(BALANCE_ROUNDS):
+        rows = np.flatnonzero(sol.finite & sol.converged
+                              & ~(np.abs(imbalance) <= flow_balance_tolerance))
+        if not rows.size:
+            break
+        state_tolerance /= BALANCE_TIGHTENING
+        more = solve_periodic(pah_rhs, pah_observe, N_OBSERVED, sol.state[rows], params[rows],
+                              period[rows], replace(options, tolerance=state_tolerance))
+        sol.state[rows] = more.state
+        sol.observed[rows] = more.observed
+        sol.cycles[rows] += more.cycles
+        sol.converged[rows] = more.converged
+        sol.finite[rows] = more.finite
+        sol.residual[rows] = more.residual
+        imbalance[rows] = flow_imbalance(more.observed, period[rows])
+        tolerance[rows] = state_tolerance
+    return sol, imbalance, tolerance
 
 
 def solve(
@@ -430,6 +518,7 @@ def solve(
     options: PeriodicOptions | None = None,
     stiffness_limit: float = 3.0,
     max_steps_per_cycle: int = 4800,
+    flow_balance_tolerance: float | None = 1e-4,
 ) -> PahSolution:
     """Periodic solution of a batch, refining the RK4 step per sample where needed.
 
@@ -439,10 +528,26 @@ def solve(
     sample that comes out non-finite, unconverged, or with ``stiffness_step`` above
     ``stiffness_limit`` (RK4 is stable up to 2.79 on the real axis; the estimate is an
     upper bound of the true rate, so the limit is set from accuracy tests) is solved again
-    with twice the steps, up to ``max_steps_per_cycle``. Each sample's result depends on
-    its own inputs only, so the batch composition does not matter.
+    with twice the steps, up to ``max_steps_per_cycle``; one still above the limit there is
+    flagged ``too_stiff``.
+
+    Flow balance: the solver's periodic test bounds each state's drift over the final beat
+    by ``options.tolerance`` of its own scale, but the beat's mean flows (Qp:Qs) rest on the
+    drift of seven volumes together, measured against the stroke volume, so Qp:Qs can miss
+    by a few times the tolerance. A converged sample whose :func:`flow_imbalance` exceeds
+    ``flow_balance_tolerance`` (dimensionless; ``None``: no test) is therefore continued
+    from the start of its final beat with the state tolerance divided by
+    :data:`BALANCE_TIGHTENING`, up to :data:`BALANCE_ROUNDS` times (each continuation runs
+    at most ``options.max_cycles`` beats); ``balanced`` says whether it got there.
+    Each sample's result depends on its own inputs only, so the batch composition does
+    not matter.
     """
     options = options or PeriodicOptions()
+    if flow_balance_tolerance is not None and not flow_balance_tolerance > 0:
+        raise ValueError(
+            f"pah: option flow_balance_tolerance={flow_balance_tolerance!r}; allowed is a "
+            "number > 0 (the largest |Q_p + Q_shunt - Q_s|/Q_s of the final beat) or null"
+        )
     params, y0 = prepare_batch(values, variant, shunt_origin)
     n = params.shape[0]
     period = params[:, PERIOD]
@@ -455,12 +560,14 @@ def solve(
     residual = np.full(n, np.inf)
     steps_used = np.zeros(n, dtype=np.int64)
     stiffness_step = np.full(n, np.nan)
+    imbalance = np.full(n, np.nan)
+    state_tolerance = np.full(n, options.tolerance)
     pending = np.arange(n)
     steps = options.steps_per_cycle
     while pending.size:
         run_options = replace(options, steps_per_cycle=steps)
-        sol = solve_periodic(pah_rhs, pah_observe, N_OBSERVED, y0[pending], params[pending],
-                             period[pending], run_options)
+        sol, run_imbalance, run_tolerance = _solve_balanced(
+            y0[pending], params[pending], run_options, flow_balance_tolerance)
         rate = np.max(sol.observed[:, :, O_STIFFNESS], axis=1)
         product = rate * period[pending] / steps
         state[pending] = sol.state
@@ -471,13 +578,19 @@ def solve(
         residual[pending] = sol.residual
         steps_used[pending] = steps
         stiffness_step[pending] = product
+        imbalance[pending] = run_imbalance
+        state_tolerance[pending] = run_tolerance
         retry = ~sol.finite | ~sol.converged | ~(product <= stiffness_limit)
         if 2 * steps > max_steps_per_cycle:
             break
         pending = pending[retry]
         steps *= 2
+    too_stiff = finite & ~(stiffness_step <= stiffness_limit)
+    balanced = (np.ones(n, dtype=bool) if flow_balance_tolerance is None
+                else np.abs(imbalance) <= flow_balance_tolerance)
     return PahSolution(state, observed, cycles, converged, finite, residual, params, y0,
-                       steps_used, stiffness_step)
+                       steps_used, stiffness_step, too_stiff, imbalance, balanced,
+                       state_tolerance)
 
 
 def cycle_outputs(observed: np.ndarray) -> dict[str, np.ndarray]:
@@ -515,12 +628,36 @@ def cycle_outputs(observed: np.ndarray) -> dict[str, np.ndarray]:
 OUTPUT_NAMES: tuple[str, ...] = PAH.outputs
 
 
+def too_stiff_reason(
+    stiffness_step: float, steps: int, period_s: float, stiffness_limit: float,
+    base_steps: int,
+) -> str:
+    """Why a sample is ``too_stiff``: its fastest time constant and the step it would need.
+
+    ``stiffness_step``: rate times step at ``steps`` RK4 steps per beat of ``period_s`` s;
+    the step must be at most ``stiffness_limit`` time constants, and the refinement
+    doubles ``base_steps`` until it is.
+    """
+    rate_per_s = stiffness_step * steps / period_s
+    tau_ms = 1e3 / rate_per_s
+    needed = period_s * rate_per_s / stiffness_limit
+    doublings = max(int(np.ceil(np.log2(needed / base_steps))), 0)
+    return (
+        f"too stiff for the step cap: fastest valve-coupled time constant {tau_ms:.3g} ms "
+        f"needs a step of at most {stiffness_limit * tau_ms:.3g} ms ({stiffness_limit:g} "
+        f"time constants), i.e. {base_steps * 2 ** doublings} steps per beat; "
+        f"max_steps_per_cycle allowed {steps} (step {1e3 * period_s / steps:.3g} ms, "
+        f"rate x step {stiffness_step:.3g})"
+    )
+
+
 class PahModel(Model):
     """Model 2: PAH with a Potts shunt; variants ``post`` (shunt open) and ``pre`` (none).
 
     Options (config/models/pah.yaml ``options``): ``shunt_origin`` (``left_pa`` or
-    ``main_pa``) and the periodic-solver settings ``max_cycles``, ``tolerance``,
-    ``steps_per_cycle``, ``samples_per_cycle``.
+    ``main_pa``), the periodic-solver settings ``max_cycles``, ``tolerance``,
+    ``steps_per_cycle``, ``samples_per_cycle``, and those of :func:`solve`:
+    ``stiffness_limit``, ``max_steps_per_cycle``, ``flow_balance_tolerance``.
     """
 
     name = "pah"
@@ -547,27 +684,41 @@ class PahModel(Model):
     def solve(self, values: dict[str, np.ndarray]) -> PahSolution:
         """Periodic solution of a batch of full input dicts, with this model's options."""
         o = self.settings
+        balance = o["flow_balance_tolerance"]
         return solve(values, self.variant, str(o["shunt_origin"]), self.solver_options,
-                     float(o["stiffness_limit"]), int(o["max_steps_per_cycle"]))
+                     float(o["stiffness_limit"]), int(o["max_steps_per_cycle"]),
+                     None if balance is None else float(balance))
+
+    def _status(self, solution: PahSolution, i: int) -> tuple[str, str]:
+        """Status and reason of sample ``i``: non-finite, too stiff, no periodic state,
+        unbalanced mean flows, in that order of precedence, else ``ok``."""
+        o = self.settings
+        cycles, steps = solution.cycles[i], solution.steps_per_cycle[i]
+        if not solution.finite[i]:
+            return NON_FINITE, (f"non-finite state or observable in beat {cycles} "
+                                f"({steps} steps per beat)")
+        if solution.too_stiff[i]:
+            return TOO_STIFF, too_stiff_reason(
+                solution.stiffness_step[i], int(steps), solution.params[i, PERIOD],
+                float(o["stiffness_limit"]), int(o["steps_per_cycle"]))
+        if not solution.converged[i]:
+            return NOT_CONVERGED, (f"no periodic state after {cycles} beats (residual "
+                                   f"{solution.residual[i]:.3g} > tolerance "
+                                   f"{solution.state_tolerance[i]:g})")
+        if not solution.balanced[i]:
+            return NOT_CONVERGED, (
+                f"mean flows of the final beat do not balance after {cycles} beats: "
+                f"(Q_p + Q_shunt - Q_s)/Q_s = {solution.flow_imbalance[i]:.3g}, beyond "
+                f"flow_balance_tolerance {float(o['flow_balance_tolerance']):g} (state "
+                f"tolerance down to {solution.state_tolerance[i]:g})")
+        return OK, ""
 
     def _simulate(self, values: dict[str, np.ndarray]) -> SimulationResult:
         solution = self.solve(values)
         n = solution.cycles.shape[0]
         status, reason = ok_status(n)
-        tolerance = self.solver_options.tolerance
         for i in range(n):
-            if not solution.finite[i]:
-                status[i] = NON_FINITE
-                reason[i] = (
-                    f"non-finite state or observable in beat {solution.cycles[i]} "
-                    f"({solution.steps_per_cycle[i]} steps per beat)"
-                )
-            elif not solution.converged[i]:
-                status[i] = NOT_CONVERGED
-                reason[i] = (
-                    f"no periodic state after {solution.cycles[i]} beats (residual "
-                    f"{solution.residual[i]:.3g} > tolerance {tolerance:g})"
-                )
+            status[i], reason[i] = self._status(solution, i)
         outputs = cycle_outputs(solution.observed)
         declared = {k: outputs[k] for k in OUTPUT_NAMES}
         # physiological extras of a failed sample come from an unconverged beat: blank them
@@ -576,6 +727,7 @@ class PahModel(Model):
         extras["cycles"] = solution.cycles.astype(float)
         extras["steps_per_cycle"] = solution.steps_per_cycle.astype(float)
         extras["stiffness_step"] = solution.stiffness_step
+        extras["flow_imbalance"] = solution.flow_imbalance
         return SimulationResult(outputs=declared, status=status, reason=reason, extras=extras)
 
 

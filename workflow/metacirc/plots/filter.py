@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 import seaborn as sns
 
+from metacirc.filtering import runs_by_status
 from metacirc.io import atomic_path
 
 
@@ -19,18 +20,24 @@ def plot_filter_report(
 ) -> None:
     """Two bar charts: runs per status, and ``ok`` runs removed by each physiological range.
 
-    ``status`` is :func:`metacirc.simulation.status_counts`; ``report`` is the report of
-    :func:`metacirc.filtering.apply_filter`.
+    ``status`` is :func:`metacirc.simulation.status_counts`; every status a model can give
+    gets a bar (:func:`metacirc.filtering.runs_by_status`, zeros included). ``report`` is
+    the report of :func:`metacirc.filtering.apply_filter`.
     """
+    status = runs_by_status(status)
     sns.set_theme(style="whitegrid", context="notebook")
+    # Two-line range labels: about half an inch per range keeps them apart.
+    height = max(4.0, 0.5 * len(report) + 1.5)
     fig, (ax_status, ax_ranges) = plt.subplots(
-        1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [1, 2]}
+        1, 2, figsize=(11, height), gridspec_kw={"width_ratios": [1, 2]}
     )
     colours = ["#4c72b0" if s == "ok" else "#c44e52" for s in status["status"]]
     ax_status.bar(status["status"], status["count"], color=colours)
     ax_status.set_title(f"{model}: runs by status ({int(status['count'].sum())} runs)")
     ax_status.set_ylabel("runs")
-    ax_status.tick_params(axis="x", rotation=30)
+    ax_status.tick_params(axis="x", rotation=45)
+    for label in ax_status.get_xticklabels():
+        label.set_horizontalalignment("right")
     for patch, count in zip(ax_status.patches, status["count"], strict=True):
         ax_status.annotate(
             f"{count}",
