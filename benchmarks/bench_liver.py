@@ -77,7 +77,11 @@ def liver_problem(model, rows: pd.DataFrame):
     liver.set_liver_resistance(post_params, liver.resected_liver_resistance(
         pre_params[:, liver.P_R_LIVER], values["left_liver_volume"],
         values["right_liver_volume"], model.settings["resection"]))
-    return values, pre_params, post_params, liver.initial_state(values, pre_params)
+    cal = model.settings["calibration"]
+    thorax = None  # six targets: the calibration's first guess
+    if cal["mode"] == "cardiac_output":
+        thorax = np.full(len(rows), float(cal["intrathoracic_pressure_mmhg"]))
+    return values, pre_params, post_params, liver.initial_state(values, pre_params, thorax)
 
 
 def scipy_seconds_per_run(model, table: pd.DataFrame, batched: pd.DataFrame, count: int,
@@ -97,7 +101,8 @@ def scipy_periodic(y: np.ndarray, params: np.ndarray, method: str, tolerance: fl
     """Beats until every state changes by < ``tolerance``; state, CO (mL/s), portal mmHg."""
     for _ in range(max_beats):
         new = scipy_beat(y, params, method).y[:, -1]
-        change = np.max(np.abs(new - y) / np.abs(new))
+        volumes = liver.VOLUME_STATES  # the intrathoracic pressure is constant
+        change = np.max(np.abs(new[volumes] - y[volumes]) / np.abs(new[volumes]))
         y = new
         if change < tolerance:
             break
