@@ -73,3 +73,16 @@ def test_tables_keep_method_order_and_find_the_worst_samples():
     worst = worst_samples(combined, test, ["a"])
     assert list(worst["a"]) == [0.7, 0.7]
     assert list(worst["n_train"]) == [20, 20]
+
+
+def test_an_output_constant_up_to_solver_noise_has_no_q2():
+    """Qp:Qs = 1 ± 1e-5 without a shunt: Q² would compare the error with the noise."""
+    rng = np.random.default_rng(4)
+    observed = 1.0 + 1e-5 * rng.standard_normal(200)
+    predicted = np.full(200, 1.0)
+    metrics = output_metrics(observed, predicted, np.arange(200))
+    assert metrics["constant"] and np.isnan(metrics["q2"])
+    assert metrics["max_rel_error"] < 1e-4
+    varied = output_metrics(1.0 + 0.1 * rng.standard_normal(200), np.full(200, 1.0),
+                            np.arange(200))
+    assert not varied["constant"] and np.isfinite(varied["q2"])

@@ -10,7 +10,11 @@ For observations ``y`` and predictions ``ŷ`` of one output over the test set:
   meaningful for outputs that cross or touch zero (``mean_shunt_gradient``), where
   ``max_rel_error`` is dominated by the samples with y ≈ 0;
 - ``worst_sample_id``: the test sample of the largest ``|y − ŷ|/|y|`` (or of the largest
-  absolute error for outputs that cross zero), so that a reader can look at its inputs.
+  absolute error for outputs that cross zero), so that a reader can look at its inputs;
+- ``constant``: the output is constant on the test set up to solver noise (relative
+  spread std/|mean| below :data:`~metacirc.surrogates.scaling.CONSTANT_SPREAD`, such as
+  Qp:Qs = 1 without a shunt). Its Q² compares the error with that noise and says nothing
+  about the metamodel, so it is NaN; the relative errors still judge it.
 
 For a signal (a block of columns of one output), ``signal_rel_l2`` = mean over test
 samples of ‖y − ŷ‖₂ / ‖y‖₂.
@@ -21,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from metacirc.surrogates.scaling import CONSTANT_SPREAD
+
 METRIC_COLUMNS = [
     "q2",
     "max_rel_error",
@@ -29,6 +35,7 @@ METRIC_COLUMNS = [
     "max_range_error",
     "rmse",
     "crosses_zero",
+    "constant",
     "worst_sample_id",
 ]
 
@@ -58,14 +65,17 @@ def output_metrics(
         relative = error / np.abs(observed)
     spread = float(observed.max() - observed.min())
     worst = int(np.argmax(error)) if crosses_zero else int(np.nanargmax(relative))
+    mean = abs(float(observed.mean()))
+    constant = bool(mean > 0.0 and float(observed.std()) < CONSTANT_SPREAD * mean)
     return {
-        "q2": q2_score(observed, predicted),
+        "q2": float("nan") if constant else q2_score(observed, predicted),
         "max_rel_error": float(np.nanmax(relative)),
         "p99_rel_error": float(np.nanquantile(relative, 0.99)),
         "max_abs_error": float(error.max()),
         "max_range_error": float(error.max() / spread) if spread > 0 else float("nan"),
         "rmse": float(np.sqrt(np.mean(error**2))),
         "crosses_zero": crosses_zero,
+        "constant": constant,
         "worst_sample_id": int(sample_ids[worst]),
     }
 

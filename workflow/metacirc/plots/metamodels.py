@@ -53,6 +53,13 @@ def plot_metric_curves(
     for ax, output in zip(axes, outputs, strict=False):
         rows = scalars[scalars["output"] == output]
         crosses = bool(rows["crosses_zero"].astype(bool).any())
+        if metric == "q2" and "constant" in rows and rows["constant"].astype(bool).all():
+            ax.text(0.5, 0.5, "constant on the test set:\nQ² undefined (see max error)",
+                    transform=ax.transAxes, ha="center", va="center", fontsize=8)
+            ax.set_title(output.replace("_", " "), fontsize=9)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            continue
         for method in methods:
             curve = rows[rows["method"] == method].sort_values("n_train")
             if curve.empty:
@@ -74,7 +81,8 @@ def plot_metric_curves(
         ax.set_title(output.replace("_", " ") + suffix, fontsize=9)
         ax.tick_params(labelsize=8)
     axes[0].set_ylabel("1 − Q²" if metric == "q2" else "max error (%)")
-    handles, names = axes[0].get_legend_handles_labels()
+    handles, names = next((ax.get_legend_handles_labels() for ax in axes
+                           if ax.get_legend_handles_labels()[0]), ([], []))
     fig.legend(handles, names, loc="outside lower center", ncols=min(len(methods), 4),
                fontsize=9, frameon=False)
     fig.suptitle(title + " — x: training samples", fontsize=11)
