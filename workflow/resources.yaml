@@ -10,60 +10,58 @@
 unmeasured: {mem_mb: 4000, runtime_min: 60}
 rules:
   assess_surrogates:
-    measured: {max_rss_mb: 432.82, s: 23.05}
+    measured: {max_rss_mb: 430.76, s: 16.46}
     mem_mb: 1200
     runtime_min: 10
   filter_physiological:
-    measured: {max_rss_mb: 558.0, s: 4.33}
-    mem_mb: 1400
+    measured: {max_rss_mb: 451.32, s: 3.78}
+    mem_mb: 1200
     runtime_min: 10
   fit_surrogates:
-    measured: {max_rss_mb: 1553.23, s: 279.35}
-    mem_mb: 2900
-    runtime_min: 14
+    measured: {max_rss_mb: 1262.74, s: 145.57}
+    mem_mb: 2400
+    runtime_min: 10
     jobs:
-      liver/gp: {max_rss_mb: 754.42, s: 63.97, mem_mb: 1700, runtime_min: 10}
-      pah/gp: {max_rss_mb: 663.54, s: 26.8, mem_mb: 1500, runtime_min: 10}
-      pah/pce: {max_rss_mb: 818.75, s: 71.31, mem_mb: 1800, runtime_min: 10}
-      perfusion/gp: {max_rss_mb: 686.7, s: 20.55, mem_mb: 1600, runtime_min: 10}
-      perfusion/pce: {max_rss_mb: 565.62, s: 32.45, mem_mb: 1400, runtime_min: 10}
+      pah/gp: {max_rss_mb: 720.71, s: 24.01, mem_mb: 1600, runtime_min: 10}
+      pah/pce: {max_rss_mb: 457.61, s: 75.17, mem_mb: 1200, runtime_min: 10}
+      perfusion/gp: {max_rss_mb: 692.82, s: 17.19, mem_mb: 1600, runtime_min: 10}
   inverse_problems:
-    measured: {max_rss_mb: 1066.6, s: 89.38}
+    measured: {max_rss_mb: 1053.79, s: 56.76}
     mem_mb: 2100
     runtime_min: 10
   merge_shards:
-    measured: {max_rss_mb: 401.72, s: 1.51}
-    mem_mb: 1200
+    measured: {max_rss_mb: 272.66, s: 1.14}
+    mem_mb: 1000
     runtime_min: 10
   morris_screening:
-    measured: {max_rss_mb: 458.86, s: 16.57}
-    mem_mb: 1200
+    measured: {max_rss_mb: 365.24, s: 17.34}
+    mem_mb: 1100
     runtime_min: 10
   patient_uq:
-    measured: {max_rss_mb: 1120.76, s: 256.63}
+    measured: {max_rss_mb: 1112.54, s: 123.55}
     mem_mb: 2200
-    runtime_min: 13
+    runtime_min: 10
   plot_signal_predictions:
-    measured: {max_rss_mb: 356.63, s: 4.12}
+    measured: {max_rss_mb: 352.5, s: 3.96}
     mem_mb: 1100
     runtime_min: 10
   sample_design:
-    measured: {max_rss_mb: 467.6, s: 20.24}
-    mem_mb: 1300
+    measured: {max_rss_mb: 316.1, s: 1.99}
+    mem_mb: 1000
     runtime_min: 10
   scatter_design:
-    measured: {max_rss_mb: 248.51, s: 1.8}
+    measured: {max_rss_mb: 203.69, s: 0.68}
     mem_mb: 1000
     runtime_min: 10
   sensitivity_analysis:
-    measured: {max_rss_mb: 1406.64, s: 77.65}
+    measured: {max_rss_mb: 1414.35, s: 73.37}
     mem_mb: 2700
     runtime_min: 10
   simulate_shard:
-    measured: {max_rss_mb: 433.67, s: 51.71}
+    measured: {max_rss_mb: 431.01, s: 58.86}
     mem_mb: 1200
     runtime_min: 10
   split_dataset:
-    measured: {max_rss_mb: 435.33, s: 2.81}
-    mem_mb: 1200
+    measured: {max_rss_mb: 294.96, s: 1.02}
+    mem_mb: 1000
     runtime_min: 10
