@@ -28,7 +28,7 @@ $(STAMP): envs/requirements.lock.txt pyproject.toml
 run: $(STAMP)
 	$(BIN)/python -m metacirc.stale_lock $(BIN)/snakemake
 	$(BIN)/snakemake $(ARGS)
-	$(BIN)/snakemake --report results/report.html
+	$(BIN)/snakemake $(ARGS) --report results/report.html
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -301,8 +301,9 @@ def test_broken_constraints_get_a_status_and_a_reason(model):
 
 
 def test_a_calibration_that_cannot_meet_its_tolerance_fails_with_its_status():
-    # A CO tolerance of zero: the state becomes periodic, the CO never matches exactly.
-    strict = load_model("liver", options={"calibration": {"tolerance": 0.0},
+    # Steps of at most 1e-6 mL: the state becomes periodic near its first guess of the
+    # blood volume, and the CO never reaches its target.
+    strict = load_model("liver", options={"calibration": {"max_step_ml": 1e-6},
                                           "solver": {"max_cycles": 30}})
     result = strict.simulate(defaults(strict))
     assert result.loc[0, "status"] == CALIBRATION_FAILED, result.loc[0, "reason"]

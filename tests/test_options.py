@@ -259,7 +259,7 @@ def test_the_batch_size_defaults_to_the_schema():
 
 def test_no_model_option_batches_on_its_own():
     """One knob: the models simulate the batch they are given (simulation.batch_size)."""
-    for model in ("pah", "perfusion"):
+    for model in ("liver", "pah", "perfusion"):
         assert "batch_size" not in str(shipped_options(model))
 
 

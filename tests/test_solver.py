@@ -116,8 +116,10 @@ def test_calibration_adds_exactly_the_reported_volume_and_meets_its_target():
                          params[:, liver.P_PERIOD], model.solver_options, calibration,
                          state_floor=liver.state_floor())
     assert sol.converged.all() and sol.calibrated.all()
-    np.testing.assert_allclose(sol.state.sum(axis=1) - y0.sum(axis=1), sol.added_volume_ml,
-                               rtol=1e-9, atol=1e-9 * y0.sum(axis=1).max())
+    volumes = liver.VOLUME_STATES
+    np.testing.assert_allclose(sol.state[:, volumes].sum(axis=1) - y0[:, volumes].sum(axis=1),
+                               sol.added_volume_ml, rtol=1e-9,
+                               atol=1e-9 * y0[:, volumes].sum(axis=1).max())
     # Two channels: the cardiac output (blood volume) and the vena cava pressure (the
     # intrathoracic pressure, moved by exactly the accumulated second step).
     assert calibration.channel == (liver.O_Q_ARTERIAL, liver.O_P_VC)

@@ -62,7 +62,7 @@ scattergather:
 # The shard count in force (`--set-scatter simulate=K` replaces simulation.shards): none is
 # an error, more than an entry's runs a warning.
 for warning in check_shards(CONFIG, len(scatter.simulate("{scatteritem}"))):
-    logger.warning(f"Warning: {warning}")
+    logger.warning(warning)
 
 
 wildcard_constraints:

@@ -98,7 +98,8 @@ properties:
         default: 2048
         description: >
           The one batching knob: samples simulated together, in every simulation shard and
-          Morris screening job (the models do not batch on their own). It bounds memory
+          Morris screening job (the models do not split a batch further; the 0D runs of the
+          inverse and UQ stages, 200 to 2048 samples, run as one batch). It bounds memory
           (peak growth measured at about 50 kB per sample for Models 2 and 3, 85 kB for
           Model 1: 100 to 170 MB at 2048) and sets how often progress is logged. A performance setting only: results are the same bit for bit
           whatever its value, and changing it reruns no job.

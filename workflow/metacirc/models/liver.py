@@ -67,14 +67,12 @@ resection) about 18 beats; the tests hold every output to 0.5 % of scipy's Radau
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any, ClassVar
 
 import numba
 import numpy as np
 
-from metacirc.models import MODEL_CONFIG_DIR
 from metacirc.models import cycle_outputs as co
 from metacirc.models.base import (
     CALIBRATION_FAILED,
@@ -90,6 +88,7 @@ from metacirc.models.components.elastance import activation, chamber_pressure
 from metacirc.models.components.valves import valve_flow
 from metacirc.models.components.vessels import distensible_resistance
 from metacirc.models.interfaces import LIVER
+from metacirc.models.options import settle_options
 from metacirc.models.solver import (
     MeanCalibration,
     PeriodicOptions,
@@ -98,7 +97,6 @@ from metacirc.models.solver import (
     solve_periodic,
     steps_for_time_constant,
 )
-from metacirc.parameters import load_parameter_space
 
 # State vector: volumes in mL (chambers total volume, vessels stressed volume), then the
 # intrathoracic pressure (mmHg), constant over a beat: a state so that the calibration can
@@ -261,24 +259,6 @@ def liver_observe(t, y, p, out):
     out[O_V_RA] = y[RA]
     out[O_V_RV] = y[RV]
     out[O_Q_ARTERIAL] = out[O_Q_HA] + out[O_Q_DIG] + (out[O_P_AR] - out[O_P_SV]) * p[P_G_REM]
-
-
-@functools.cache
-def shipped_options() -> dict[str, Any]:
-    """Options of the shipped ``config/models/liver.yaml``: the defaults of every option."""
-    return load_parameter_space(MODEL_CONFIG_DIR / "liver.yaml").options
-
-
-def merged_options(options: dict[str, Any]) -> dict[str, Any]:
-    """``options`` completed, key by key at every level, from :func:`shipped_options`.
-
-    An override of a nested option (``{"solver": {"max_cycles": 80}}``) keeps the other
-    sub-keys. Unknown keys at any level are an error naming the key and the allowed ones
-    (:func:`metacirc.models.options.complete_options`, shared by the three models).
-    """
-    from metacirc.models.options import complete_options
-
-    return complete_options(shipped_options(), options, "liver options")
 
 
 def resected_liver_resistance(
@@ -477,13 +457,14 @@ def stressed_volume(state: np.ndarray, params: np.ndarray) -> np.ndarray:
     return state[:, VOLUME_STATES].sum(axis=1) - unloaded
 
 
-def state_floor(n: int = N_STATES) -> np.ndarray:
-    """Smallest scale of each state in the periodic test: 1e-6 mL, 1 mmHg for the thorax.
+def state_floor(options: PeriodicOptions | None = None) -> np.ndarray:
+    """Smallest scale of each state in the periodic test: the solver's floor for the
+    volumes (mL), 1 mmHg for the intrathoracic pressure.
 
     The intrathoracic pressure is constant over a beat and may sit near zero: judged
-    against 1 mmHg, the tolerance 2e-4 holds it to 2e-4 mmHg.
+    against 1 mmHg, the periodic tolerance (5e-5 by default) holds it to 5e-5 mmHg.
     """
-    floor = np.full(n, 1e-6)
+    floor = np.full(N_STATES, (options or PeriodicOptions()).state_floor)
     floor[TH] = 1.0
     return floor
 
@@ -518,10 +499,13 @@ def calibration_for(values: dict[str, np.ndarray], params: np.ndarray,
     cal = settings["calibration"]
     flow_target = values["target_cardiac_output"] * ML_S_PER_L_MIN
     volume_direction = compliance / total[:, None]
+    volume_mask = np.zeros(N_STATES, dtype=bool)
+    volume_mask[VOLUME_STATES] = True
     if cal["mode"] == "cardiac_output":
         return MeanCalibration(
             channel=O_Q_ARTERIAL, target=flow_target, direction=volume_direction, slope=slope,
-            tolerance=float(cal["tolerance"]), max_step_ml=float(cal["max_step_ml"]),
+            volume_states=volume_mask,
+            tolerance=float(cal["tolerance"]), max_step=float(cal["max_step_ml"]),
         )
     gauge = np.zeros((len(params), N_STATES))
     gauge[:, TH] = 1.0
@@ -533,7 +517,8 @@ def calibration_for(values: dict[str, np.ndarray], params: np.ndarray,
         direction=np.stack([volume_direction, gauge], axis=1),
         slope=np.stack([slope, np.ones_like(slope)], axis=1),
         tolerance=float(cal["tolerance"]),
-        max_step_ml=(float(cal["max_step_ml"]), float(cal["max_pressure_step_mmhg"])),
+        max_step=(float(cal["max_step_ml"]), float(cal["max_pressure_step_mmhg"])),
+        volume_states=volume_mask,
     )
 
 
@@ -591,15 +576,6 @@ def cycle_values(observed: np.ndarray, params: np.ndarray) -> dict[str, np.ndarr
         "rv_end_diastolic_volume": co.end_diastolic_volume(observed, O_V_RV),
         "la_end_diastolic_volume": co.value_at_phase(observed, O_V_LA, lv_onset),
     }
-
-
-def check_settings(settings: dict[str, Any]) -> None:
-    """Reject option values the model cannot run with, naming the option and the rule
-    (:func:`metacirc.models.option_checks.liver_problems`, also run on the study config at
-    parse time)."""
-    from metacirc.models.options import check_options
-
-    check_options("liver", settings, "liver options")
 
 
 def periodic_options(settings: dict[str, Any]) -> PeriodicOptions:
@@ -662,8 +638,9 @@ class LiverModel(Model):
 
     def __init__(self, space, variant: str | None = None) -> None:
         super().__init__(space, variant)
-        self.settings = merged_options(self.options)
-        check_settings(self.settings)
+        # Shipped defaults, completed by the file's options, every value checked
+        # (metacirc.models.options, shared by the three models).
+        self.settings = settle_options(self.name, space.options, space.source)
         self.solver_options = periodic_options(self.settings)
 
     def steps_per_cycle(self, params: np.ndarray) -> np.ndarray:
@@ -686,7 +663,7 @@ class LiverModel(Model):
         solution = solve_periodic(
             liver_rhs, liver_observe, N_OBSERVED, y0, params, params[:, P_PERIOD],
             self.solver_options, calibration_for(values, params, self.settings),
-            self.steps_per_cycle(params), state_floor(),
+            self.steps_per_cycle(params), state_floor(self.solver_options),
         )
         return solution, params
 
@@ -701,7 +678,7 @@ class LiverModel(Model):
         solution = solve_periodic(
             liver_rhs, liver_observe, N_OBSERVED, pre.state, params, params[:, P_PERIOD],
             self.solver_options, steps_per_cycle=self.steps_per_cycle(params),
-            state_floor=state_floor(),
+            state_floor=state_floor(self.solver_options),
         )
         return solution, params
 

@@ -136,9 +136,10 @@ def liver_problems(options: dict[str, Any]) -> list[Problem]:
     if found and mode not in CALIBRATION_MODES:
         check.problems.append(("calibration.mode", mode,
                                f"one of {', '.join(CALIBRATION_MODES)}"))
-    check.number("calibration.tolerance", lambda v: v >= 0, ">= 0 (relative)")
-    check.number("calibration.max_step_ml", lambda v: v >= 0, ">= 0 (mL)")
-    check.number("calibration.max_pressure_step_mmhg", lambda v: v >= 0, ">= 0 (mmHg)")
+    # Zero would never converge: a zero tolerance is never met, a zero step never moves.
+    check.number("calibration.tolerance", lambda v: v > 0, "> 0 (relative)")
+    check.number("calibration.max_step_ml", lambda v: v > 0, "> 0 (mL)")
+    check.number("calibration.max_pressure_step_mmhg", lambda v: v > 0, "> 0 (mmHg)")
     check.number("calibration.intrathoracic_pressure_mmhg", lambda v: True, "(mmHg)")
     found, bounds = check.value("calibration.intrathoracic_pressure_range_mmhg")
     if found and not (isinstance(bounds, (list, tuple)) and len(bounds) == 2

@@ -162,10 +162,12 @@ class MeanCalibration:
     (for a volume, per mL added: entries summing to 1, for instance each compartment's
     compliance over the total, so that pressures rise evenly); ``slope`` (B,) a first guess
     of d(cycle mean)/d(step), in the observable's unit per step unit (its sign must be
-    right; within a factor of two or so is enough); ``max_step_ml`` the largest step of one
-    beat (mL for a volume). For K channels: ``channel`` a sequence of K indices, ``target``
-    and ``slope`` (B, K), ``direction`` (B, K, n_states), ``max_step_ml`` a number or K
-    numbers. ``tolerance``: relative accuracy required of every final cycle mean.
+    right; within a factor of two or so is enough); ``max_step`` the largest step of one
+    beat, in the step's unit (mL for a volume). For K channels: ``channel`` a sequence of K
+    indices, ``target`` and ``slope`` (B, K), ``direction`` (B, K, n_states), ``max_step``
+    a number or K numbers (each in its channel's step unit). ``tolerance``: relative
+    accuracy required of every final cycle mean. ``volume_states`` (n_states,) bool: the
+    states that are volumes, over which the added volume is reported (default: all).
     """
 
     channel: int | tuple[int, ...]
@@ -173,7 +175,8 @@ class MeanCalibration:
     direction: np.ndarray
     slope: np.ndarray
     tolerance: float = 1e-4
-    max_step_ml: float | tuple[float, ...] = math.inf
+    max_step: float | tuple[float, ...] = math.inf
+    volume_states: np.ndarray | None = None
 
     def arrays(self, n_samples: int, n_states: int, n_observed: int) -> tuple[np.ndarray, ...]:
         """(channels (K,), target (B, K), direction (B, K, n), slope (B, K), max step (K,))."""
@@ -190,13 +193,16 @@ class MeanCalibration:
         out = {}
         for name, shape in shapes.items():
             value = np.asarray(getattr(self, name), dtype=np.float64)
-            if value.size != math.prod(shape):
+            one_channel = shape[:1] + shape[2:]  # (B,) or (B, n_states) when K = 1
+            if value.shape == one_channel and k == 1:
+                value = value.reshape(shape)
+            if value.shape != shape:
                 raise ValueError(f"MeanCalibration.{name} has shape {value.shape}; expected "
-                                 f"{shape} (or {shape[:1] + shape[2:]} for one channel)")
-            out[name] = np.ascontiguousarray(value.reshape(shape))
+                                 f"{shape}" + (f" or {one_channel}" if k == 1 else ""))
+            out[name] = np.ascontiguousarray(value)
         if np.any(out["slope"] == 0) or not np.all(np.isfinite(out["slope"])):
             raise ValueError("MeanCalibration.slope must be finite and non-zero")
-        max_step = np.array(np.broadcast_to(np.asarray(self.max_step_ml, dtype=np.float64),
+        max_step = np.array(np.broadcast_to(np.asarray(self.max_step, dtype=np.float64),
                                             (k,)))
         return channels, out["target"], out["direction"], out["slope"], max_step
 
@@ -212,8 +218,8 @@ class PeriodicSolution:
     no non-finite value met; ``residual`` (B,): the larger of the two convergence measures
     (last change, accelerated step) on the final cycle, relative; ``calibrated`` (B,): the
     calibration target was met on the final cycle (True when no calibration was asked);
-    ``added_volume_ml`` (B,): the change of the state sum made by the calibration's steps
-    (the volume added, mL, where every state moved is a volume); ``calibration_steps``
+    ``added_volume_ml`` (B,): the volume added by the calibration's steps, mL, summed over
+    the calibration's ``volume_states``; ``calibration_steps``
     (B, K): the accumulated step of each calibration channel; ``start_time_s`` (B,):
     time of the start of the final cycle, s; ``last_change`` (B,): the final cycle's
     largest relative state change alone (small with ``calibrated`` False: a periodic state
@@ -675,7 +681,10 @@ def solve_periodic(
                      options.max_amplification, channel, target, direction, slope, cal_tol,
                      max_step, state, observed, cycles, converged, finite, residual,
                      calibrated, added, start_time, last_change)
-    added_volume = np.einsum("bk,bki->b", added, direction) if channel.size else np.zeros(
-        n_samples)
+    added_volume = np.zeros(n_samples)
+    if channel.size:
+        volumes = (np.ones(n_states, dtype=bool) if calibration.volume_states is None
+                   else np.asarray(calibration.volume_states, dtype=bool))
+        added_volume = np.einsum("bk,bki->b", added, direction[:, :, volumes])
     return PeriodicSolution(state, observed, cycles, converged, finite, residual, calibrated,
                             added_volume, start_time, last_change, added)
