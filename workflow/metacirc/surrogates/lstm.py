@@ -22,8 +22,7 @@ from metacirc.io import atomic_path
 from metacirc.surrogates.base import SurrogateInputError
 from metacirc.surrogates.nn import NeuralNetworkSurrogate
 from metacirc.surrogates.scaling import InputScaler, OutputScaler
-from metacirc.surrogates.tensorflow_setup import configure_tensorflow, keras, seed_everything
-from metacirc.surrogates.training import train_network
+from metacirc.surrogates.tensorflow_setup import configure_tensorflow, keras
 
 WEIGHTS_FILE = "network.weights.h5"
 SCALER_FILE = "output_scaler.npz"
@@ -64,20 +63,9 @@ class LstmSurrogate(NeuralNetworkSurrogate):
 
     method = "lstm"
 
-    def _fit(self, x: np.ndarray, y: np.ndarray) -> None:
-        configure_tensorflow(self.threads)
-        seed_everything(self.seed)
-        self.input_scaler = InputScaler(self.lower, self.upper)
-        self.output_scaler = OutputScaler.fit(y, log_positive=False, common_scale=True)
-        self.network = self._network(x.shape[1], y.shape[1])
-        report = train_network(
-            self.network,
-            self.input_scaler.transform(x),
-            self.output_scaler.transform(y),
-            self.settings,
-            self.seed,
-        )
-        self.info = report.as_dict()
+    # Fitted as the dense network (NeuralNetworkSurrogate._fit) with this network, the
+    # signal's samples scaled together and not logged.
+    _log_outputs = False
 
     def _network(self, n_inputs: int, n_samples: int) -> keras.Model:
         return few_to_sequence_network(

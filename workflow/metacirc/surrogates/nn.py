@@ -72,14 +72,9 @@ class NeuralNetworkSurrogate(Surrogate):
         seed_everything(self.seed)
         self.input_scaler = InputScaler(self.lower, self.upper)
         self.output_scaler = OutputScaler.fit(
-            y, log_positive=bool(self.settings["log_outputs"]), common_scale=self._is_signal
+            y, log_positive=self._log_outputs, common_scale=self._is_signal
         )
-        self.network = dense_network(
-            x.shape[1],
-            y.shape[1],
-            list(self.settings["hidden_layers"]),
-            self.settings["activation"],
-        )
+        self.network = self._network(x.shape[1], y.shape[1])
         report = train_network(
             self.network,
             self.input_scaler.transform(x),
@@ -95,6 +90,16 @@ class NeuralNetworkSurrogate(Surrogate):
                                         strict=True) if c
             ],
         }
+
+    @property
+    def _log_outputs(self) -> bool:
+        """Whether positive outputs are learnt as logarithms (setting ``log_outputs``)."""
+        return bool(self.settings["log_outputs"])
+
+    def _network(self, n_inputs: int, n_outputs: int) -> keras.Model:
+        """The untrained network: dense layers of the settings' widths and activation."""
+        return dense_network(n_inputs, n_outputs, list(self.settings["hidden_layers"]),
+                             self.settings["activation"])
 
     @property
     def _is_signal(self) -> bool:
