@@ -24,9 +24,10 @@ $(STAMP): envs/requirements.lock.txt pyproject.toml
 # Snakemake loads the workflow profile profiles/default (a link to workflow/profiles/default:
 # 2 cores, rerun-incomplete, logs of failed jobs) by itself. More options: make run ARGS="--cores 8".
 # A run killed with kill -9 leaves its lock behind; metacirc.stale_lock removes it only when
-# no snakemake process or job is still at work in this directory (and stops make otherwise).
+# no snakemake process or job is still at work in the run's directory (its --directory in
+# ARGS, else this one), with snakemake ARGS --unlock, and stops make otherwise.
 run: $(STAMP)
-	$(BIN)/python -m metacirc.stale_lock $(BIN)/snakemake
+	$(BIN)/python -m metacirc.stale_lock $(BIN)/snakemake $(ARGS)
 	$(BIN)/snakemake $(ARGS)
 	$(BIN)/snakemake $(ARGS) --report results/report.html
 

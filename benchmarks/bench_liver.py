@@ -17,8 +17,8 @@ numba right-hand side, called from Python) beat by beat:
   post-operative): the integrator's cost alone;
 - conventional: what a plain implementation does: beats until the cycle-to-cycle change
   of every state is below a tolerance, the blood volume found by Brent's method on the
-  pre-operative CO (warm-started, to 0.5 mL), then the resection. At the spec's 1e-3
-  (capped at 60 beats) it stops early on slow modes: its post-operative portal pressure is
+  pre-operative CO (warm-started, to 0.5 mL), then the resection. At a tolerance of
+  1e-3 (capped at 60 beats) it stops early on slow modes: its post-operative portal pressure is
   recorded against the batched solver's to show by how much; at 1e-6 (capped at 3000) it
   reaches the periodic state too, at the cost of many more beats. It calibrates the blood
   volume only, so it is compared with the one-quantity model.

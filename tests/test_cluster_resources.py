@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 import yaml
 from metacirc.cluster_resources import (
+    COMMAND,
+    FIXTURE,
     FLOOR,
     UNMEASURED,
     Request,
@@ -92,24 +94,52 @@ def test_table_regenerates_identically_and_reads_back(benchmarks: Path, tmp_path
     assert table.request("simulate_shard", "liver") == Request(1100, 35)
 
 
-def test_committed_table_is_the_one_the_benchmark_files_give():
-    folder = REPO / "benchmarks" / "rules"
-    if not folder.is_dir():  # git ignores it: only a checkout that ran the default study has it
-        pytest.skip(f"no {folder.relative_to(REPO)} here (written by a full run of the study)")
+def test_committed_table_is_the_one_its_benchmark_files_give():
+    """The committed table against the committed benchmark files it was made from (never
+    this checkout's benchmarks/rules: a run of the study here writes this machine's own
+    timings there, which no other machine's table equals)."""
+    folder = REPO / FIXTURE
     regenerated = render_table(build_table(folder))
     assert TABLE.read_text() == regenerated, (
-        "workflow/resources.yaml is out of date: python -m metacirc.cluster_resources "
-        "benchmarks/rules -o workflow/resources.yaml"
+        f"workflow/resources.yaml is not the table of {FIXTURE}: after a full run, "
+        f"{COMMAND} and copy benchmarks/rules to {FIXTURE}"
     )
 
 
+def test_the_table_is_the_same_whatever_a_run_here_left_in_benchmarks_rules(tmp_path: Path):
+    """A checkout where the study ran (a results/, logs/ and benchmarks/rules/ of its own)
+    checks the same committed table against the same files."""
+    checkout = tmp_path / "checkout"
+    shutil.copytree(REPO / "tests", checkout / "tests", ignore=shutil.ignore_patterns(
+        "__pycache__", ".pytest_cache"))
+    (checkout / "workflow").mkdir()
+    shutil.copy(TABLE, checkout / "workflow" / "resources.yaml")
+    shutil.copy(REPO / "pyproject.toml", checkout / "pyproject.toml")
+    _benchmark(checkout / "benchmarks" / "rules", "simulate_shard/liver/1-of-4.tsv", (1.0, 50.0))
+    _benchmark(checkout / "benchmarks" / "rules", "fit_surrogates/pah/nn.tsv", (9999.0, 99.0))
+    (checkout / "results" / "liver").mkdir(parents=True)
+    (checkout / "results" / "liver" / "dataset.parquet").write_bytes(b"not a dataset")
+    result = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+         "tests/test_cluster_resources.py::test_committed_table_is_the_one_its_benchmark_files_give"],
+        cwd=checkout, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert "1 passed" in result.stdout
+
+
 def _measured_calls() -> dict[str, list[str]]:
-    """``rule -> rules named by its measured(...) calls``, from workflow/rules/*.smk."""
+    """``rule -> rules named by its measured(...) calls``, from workflow/rules/*.smk: calls
+    in the rule's block, and module-level ``NAME = measured("rule", ...)`` that it calls."""
     calls: dict[str, list[str]] = {}
     for smk in sorted((REPO / "workflow" / "rules").glob("*.smk")):
-        for block in re.split(r"^rule ", smk.read_text(), flags=re.MULTILINE)[1:]:
+        text = smk.read_text()
+        named = dict(re.findall(r'^(\w+) = measured\("(\w+)"', text, flags=re.MULTILINE))
+        for block in re.split(r"^rule ", text, flags=re.MULTILINE)[1:]:
             rule = block.split(":", 1)[0]
-            calls[rule] = re.findall(r'measured\("(\w+)"', block)
+            calls[rule] = re.findall(r'measured\("(\w+)"', block) + [
+                named[name] for name in re.findall(r"\b(\w+)\(", block) if name in named
+            ]
     return calls
 
 

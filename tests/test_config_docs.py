@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import yaml
+from metacirc.config import study_schema
 from metacirc.config_docs import REGENERATE, main, render_config_readme, render_repository_readme
 
 REPO = Path(__file__).resolve().parents[1]
@@ -15,7 +16,7 @@ SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
 
 
 def test_config_readme_is_the_rendered_text():
-    schema = yaml.safe_load((REPO / "workflow" / "schemas" / "config.schema.yaml").read_text())
+    schema = study_schema()  # the schema file, its model lists filled in from the catalog
     current = (REPO / "config" / "README.md").read_text()
     assert current == render_config_readme(schema, REPO / "config" / "models"), (
         "config/README.md differs from what the schema (workflow/schemas/config.schema.yaml) "
@@ -38,7 +39,7 @@ def _fields(node: dict, schema: dict, path: str) -> list[str]:
 
 
 def test_every_study_field_and_model_file_is_documented():
-    schema = yaml.safe_load((REPO / "workflow" / "schemas" / "config.schema.yaml").read_text())
+    schema = study_schema()
     text = render_config_readme(schema, REPO / "config" / "models")
     for key, node in schema["properties"].items():
         assert f"### `{key}`" in text
@@ -51,6 +52,15 @@ def test_every_study_field_and_model_file_is_documented():
             assert f"| `{entry['name']}` |" in text, (space.name, entry["name"])
         for option in data.get("options", {}):
             assert f"| `{option}` |" in text, (space.name, option)
+
+
+def test_the_model_lists_are_the_catalog_s():
+    from metacirc.models.catalog import CATALOG
+
+    text = render_config_readme(study_schema(), REPO / "config" / "models")
+    allowed = "one of " + ", ".join(f"`{name}`" for name in CATALOG)
+    assert f"| `models.<name>.model` | string |  | {allowed} |" in text
+    assert f"| `morris.model` | string | `pah` | {allowed} |" in text
 
 
 def test_renderer_handles_refs_enums_arrays_maps_and_defaults(tmp_path):
@@ -153,9 +163,10 @@ def test_catalog_settings_name_the_usage():
 
 
 def test_catalog_test_study_is_a_valid_tiny_study():
-    """``snakemake --directory .test`` plans the tiny study (the catalog's CI convention)."""
+    """``snakemake --directory .test`` plans the tiny study (the catalog's CI convention);
+    every job, whatever a run of it left in .test (``--forceall``, ``--nolock``)."""
     result = subprocess.run(
-        [SNAKEMAKE, "-n", "--directory", ".test", "--quiet", "rules"],
+        [SNAKEMAKE, "-n", "--directory", ".test", "--quiet", "rules", "--forceall", "--nolock"],
         cwd=REPO,
         capture_output=True,
         text=True,

@@ -26,7 +26,7 @@ from metacirc.models import load_model
 from metacirc.parameters import ParameterSpaceError
 from metacirc.simulation import simulate_design
 from metacirc.stale_lock import is_locked, runs_snakemake, snakemake_processes, unlock_if_stale
-from workflow_copy import copy_workflow
+from workflow_copy import copy_workflow, session_alive, wait_for
 
 BIN = Path(sys.executable).parent
 SNAKEMAKE = str(BIN / "snakemake")
@@ -182,7 +182,7 @@ def test_command_lines_of_snakemake_and_its_jobs_are_recognised():
 
 
 def test_a_lock_is_kept_while_a_job_of_the_run_still_works_in_the_directory(tmp_path):
-    assert unlock_if_stale(tmp_path, SNAKEMAKE) == (True, None)  # not locked: nothing to do
+    assert unlock_if_stale(SNAKEMAKE, launch=tmp_path) == (True, None)  # not locked: nothing to do
     (tmp_path / ".snakemake" / "locks").mkdir(parents=True)
     (tmp_path / ".snakemake" / "locks" / "0.output.lock").write_text("results/a\n")
     scripts = tmp_path / ".snakemake" / "scripts"
@@ -195,28 +195,13 @@ def test_a_lock_is_kept_while_a_job_of_the_run_still_works_in_the_directory(tmp_
         while job.pid not in snakemake_processes(tmp_path) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert job.pid in snakemake_processes(tmp_path)
-        may_run, message = unlock_if_stale(tmp_path, SNAKEMAKE)
+        may_run, message = unlock_if_stale(SNAKEMAKE, launch=tmp_path)
         assert not may_run and f"pid {job.pid}" in message and "still at work" in message
         assert is_locked(tmp_path)
     finally:
         job.kill()
         job.wait()
     assert job.pid not in snakemake_processes(tmp_path)
-
-
-def _wait_for(condition, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.05)
-
-
-def _session_alive(session: int) -> bool:
-    try:
-        os.killpg(session, 0)
-    except ProcessLookupError:
-        return False
-    return True
 
 
 @pytest.mark.slow
@@ -228,7 +213,7 @@ def test_a_run_killed_mid_way_resumes_with_make_run_and_gives_the_same_data(repo
         first = subprocess.Popen([SNAKEMAKE], cwd=workdir, stdout=log, stderr=subprocess.STDOUT,
                                  start_new_session=True)
     try:
-        _wait_for(lambda: first.poll() is not None or (shard_logs.is_dir()
+        wait_for(lambda: first.poll() is not None or (shard_logs.is_dir()
                                                         and any(shard_logs.iterdir())),
                   120, "a simulation shard to start")
         assert first.poll() is None, (tmp_path / "first.log").read_text()[-3000:]
@@ -239,9 +224,9 @@ def test_a_run_killed_mid_way_resumes_with_make_run_and_gives_the_same_data(repo
         first.wait()
         assert is_locked(workdir) and any((workdir / ".snakemake" / "incomplete").iterdir())
         # the jobs of the killed run finish by themselves (they are in its session)
-        _wait_for(lambda: not _session_alive(first.pid), 120, "the killed run's jobs to end")
+        wait_for(lambda: not session_alive(first.pid), 120, "the killed run's jobs to end")
     finally:
-        if _session_alive(first.pid):
+        if session_alive(first.pid):
             os.killpg(first.pid, signal.SIGKILL)
     rerun = subprocess.run(make, cwd=workdir, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stdout[-3000:] + rerun.stderr[-3000:]

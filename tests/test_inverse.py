@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -12,6 +13,7 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 import tensorflow as tf
 from metacirc.analysis.inverse import (
     ERROR_COLUMNS,
+    UnreachedTargetWarning,
     error_table,
     errors_percent_of_range,
     solve_inverse,
@@ -127,6 +129,46 @@ def test_rejects_bad_arguments_with_the_field_named():
                       estimate=[True, False, True], fixed_values=[0.0, 99.0, 0.0])
     with pytest.raises(ValueError, match="bounds"):
         solve_inverse(identifiable, targets, UPPER, LOWER, np.ones(4), iterations=1)
+
+
+def test_a_misfit_that_is_never_finite_leaves_each_start_at_its_starting_point_in_bounds():
+    truth = _truth(3, seed=6)
+    targets = _targets(identifiable, truth)
+    with pytest.warns(UnreachedTargetWarning, match="3 of 3 inverse problems did not reach"):
+        result = solve_inverse(identifiable, targets + 1.0, LOWER, UPPER, np.full(4, 1e-30),
+                               starts=2, iterations=20, seed=0)
+    assert not np.isfinite(result.misfit).any() and not result.reached.any()
+    for estimates in (result.estimates, result.start_estimates):
+        assert np.isfinite(estimates).all()
+        assert (estimates >= LOWER).all() and (estimates <= UPPER).all()
+    # the second input lies in [10, 30]: not the zeros the best-estimate array starts from
+    assert (result.estimates[:, 1] >= 10.0).all()
+    # the estimates are the starts: the first recorded iterate of problem 0's starts
+    np.testing.assert_array_equal(result.start_estimates[0], result.history[0])
+
+
+def test_an_unreachable_target_is_flagged_and_warned_about_naming_the_problem():
+    truth = _truth(3, seed=7)
+    targets = _targets(identifiable, truth)
+    targets[1] = [1e3, -1e3, 1e3, 1e3]  # far outside what the forward map can produce
+    with pytest.warns(UnreachedTargetWarning) as caught:
+        result = solve_inverse(identifiable, targets, LOWER, UPPER, np.ones(4), starts=2,
+                               iterations=400, seed=0)
+    (message,) = [str(w.message) for w in caught]
+    assert "1 of 3 inverse problems" in message and "problems 1 (misfit" in message
+    np.testing.assert_array_equal(result.reached, [True, False, True])
+    assert result.misfit[1].min() > 1e4
+    assert result.at_bound[1].any() and not result.at_bound[[0, 2]].any()
+    assert result.at_bound.shape == (3, 3)
+    # reachable problems stay silent, and inputs held fixed are never at a bound
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnreachedTargetWarning)
+        fixed = solve_inverse(identifiable, targets[[0, 2]], LOWER, UPPER, np.ones(4),
+                              starts=2, iterations=400, seed=0, estimate=[True, True, False],
+                              fixed_values=truth[[0, 2]])
+    assert fixed.reached.all() and not fixed.at_bound[:, 2].any()
+    with pytest.raises(ValueError, match="misfit_limit"):
+        solve_inverse(identifiable, targets, LOWER, UPPER, np.ones(4), misfit_limit=0)
 
 
 def test_errors_percent_of_range_is_the_papers_formula():

@@ -31,7 +31,8 @@ TARGETS = {
     "portal_vein_flow": "target_portal_vein_flow",
 }
 
-#: Absolute tolerance per output where 0.5 % would be tighter than it (spec §6).
+#: Absolute tolerance per output where 0.5 % would be tighter than it (volumes of about
+#: 100 mL, met to 0.5 mL: Model 1 at its targets must reproduce them closely).
 ABSOLUTE = {"ra_end_diastolic_volume": 0.5, "rv_end_diastolic_volume": 0.5,
             "la_end_diastolic_volume": 0.5}
 for _name in ("mean_arterial_pressure", "portal_pressure", "vena_cava_pressure",

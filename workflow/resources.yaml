@@ -3,6 +3,7 @@
 # default study. Generated, do not edit; the margins are in
 # workflow/metacirc/cluster_resources.py. Regenerate after a full run with:
 #   python -m metacirc.cluster_resources benchmarks/rules -o workflow/resources.yaml
+# then replace tests/fixtures/benchmarks/rules by benchmarks/rules (the tests check against it)
 # memory: max_rss x 1.5 + 500 MB, rounded up to 100 MB, at least 1000 MB
 # runtime: s x 3.0, rounded up to minutes, at least 10 min
 # jobs: the jobs (model, model/method) asking for 1.5 x less than their rule

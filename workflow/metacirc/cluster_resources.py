@@ -5,6 +5,11 @@ The table ``workflow/resources.yaml`` is generated from the benchmark folder by 
 
     python -m metacirc.cluster_resources benchmarks/rules -o workflow/resources.yaml
 
+and the benchmark files it was made from are kept, for the tests, under
+``tests/fixtures/benchmarks/rules`` (:data:`FIXTURE`): a test regenerates the table from them
+and compares, so that the table, the margins below and the files stay in step however often
+a machine that ran the study rewrites its own ``benchmarks/rules`` (whose timings are its own).
+
 For every rule folder it holds the measured peak memory (``max_rss``, MB) and wall time
 (``s``, seconds), the largest over all of the rule's jobs, and what a job asks for:
 
@@ -61,6 +66,8 @@ SCATTER_ITEM = re.compile(r"\d+-of-\d+")
 RESOURCE_FIELDS = {"mem_mb": "mem_mb", "runtime": "runtime_min"}
 #: How the table is made (written into its header).
 COMMAND = "python -m metacirc.cluster_resources benchmarks/rules -o workflow/resources.yaml"
+#: Where the benchmark files the committed table was made from are kept (the tests' copy).
+FIXTURE = "tests/fixtures/benchmarks/rules"
 
 
 @dataclass(frozen=True)
@@ -196,6 +203,7 @@ def render_table(table: dict[str, Any]) -> str:
         "# default study. Generated, do not edit; the margins are in\n"
         "# workflow/metacirc/cluster_resources.py. Regenerate after a full run with:\n"
         f"#   {COMMAND}\n"
+        f"# then replace {FIXTURE} by benchmarks/rules (the tests check against it)\n"
         f"# memory: max_rss x {MEMORY_MARGIN} + {JOB_OVERHEAD_MB} MB, rounded up to "
         f"{MEMORY_STEP_MB} MB, at least {FLOOR.mem_mb} MB\n"
         f"# runtime: s x {RUNTIME_MARGIN}, rounded up to minutes, "

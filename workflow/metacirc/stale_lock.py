@@ -1,17 +1,23 @@
 """Remove the lock a killed Snakemake run leaves behind, but only when it is stale.
 
-Snakemake locks its working directory (``.snakemake/locks/``) while it runs and removes the
-lock when it ends. A run killed with SIGKILL (``kill -9``, the out-of-memory killer, a lost
-terminal session) cannot, and the next run stops with "Directory cannot be locked". The lock
-is stale only if no Snakemake process is still at work in the directory: neither a running
-``snakemake`` nor a job it started (job scripts run from ``.snakemake/scripts/`` and outlive
-a killed Snakemake until they finish). ``make run`` calls this module first::
+Snakemake locks its working directory (``.snakemake/locks/`` there) while it runs and removes
+the lock when it ends. A run killed with SIGKILL (``kill -9``, the out-of-memory killer, a
+lost terminal session) cannot, and the next run stops with "Directory cannot be locked". The
+lock is stale only if no Snakemake process is still at work in the directory: neither a
+running ``snakemake`` nor a job it started (job scripts run from ``.snakemake/scripts/`` and
+outlive a killed Snakemake until they finish). ``make run`` calls this module first, from
+the repository root, with the snakemake program and the arguments of the run::
 
-    python -m metacirc.stale_lock path/to/snakemake     # in the working directory
+    python -m metacirc.stale_lock .venv/bin/snakemake [ARGS...]
+    python -m metacirc.stale_lock .venv/bin/snakemake --cores 4 --directory .test
 
-It exits 0 when the directory is not locked or the stale lock was removed (with
-``snakemake --unlock``), and 1, naming the processes, when Snakemake is still at work there.
-Processes are read from ``/proc`` (Linux); where there is none, it refuses to guess.
+The directory checked is the run's working directory: the ``--directory`` (``-d``) among the
+arguments, relative to the current directory, else the current directory itself. A stale
+lock is removed with ``snakemake ARGS... --unlock``, run from the current directory (where the
+Snakefile is), so ``--directory``, ``--snakefile`` and ``--configfile`` mean what they mean
+to the run. It exits 0 when the directory is not locked or the stale lock was removed, and
+1, naming the processes, when Snakemake is still at work there. Processes are read from
+``/proc`` (Linux); where there is none, it refuses to guess.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 LOCKS = Path(".snakemake") / "locks"
@@ -87,20 +94,51 @@ def snakemake_processes(directory: Path) -> dict[int, str]:
     return found
 
 
-def unlock_if_stale(directory: Path, snakemake: str) -> tuple[bool, str | None]:
-    """Remove a stale lock of ``directory``; return whether a run may start, and a message
-    for the user (``None`` when the directory was not locked).
+def working_directory(arguments: Sequence[str], launch: Path) -> Path:
+    """The directory a Snakemake run started in ``launch`` with ``arguments`` works (and
+    locks) in: its ``--directory``/``-d`` (relative to ``launch``), else ``launch``.
 
-    Nothing is removed while a Snakemake process or job is at work there.
+    The arguments are read by Snakemake's own parser, so ``--directory=X``, ``-dX`` and
+    abbreviations count; arguments it cannot parse leave ``launch`` (Snakemake itself then
+    stops on them).
     """
+    from snakemake.cli import get_argument_parser  # only here: it takes a second to import
+
+    try:
+        parsed, _ = get_argument_parser().parse_known_args(list(arguments))
+    except SystemExit:  # argparse has printed the problem
+        return launch.resolve()
+    directory = getattr(parsed, "directory", None)
+    return (launch / directory).resolve() if directory else launch.resolve()
+
+
+def _program(snakemake: str) -> str:
+    """``snakemake`` as a path that works from any directory (a relative path is taken
+    from the current directory; links are kept, so a virtual environment's stays itself)."""
+    return os.path.abspath(snakemake) if os.sep in snakemake else snakemake
+
+
+def unlock_if_stale(
+    snakemake: str, arguments: Sequence[str] = (), launch: Path | str = "."
+) -> tuple[bool, str | None]:
+    """Remove the stale lock of the run ``snakemake ARGUMENTS`` started in ``launch``;
+    return whether the run may start, and a message for the user (``None`` when its
+    working directory, :func:`working_directory`, was not locked).
+
+    Nothing is removed while a Snakemake process or job is at work there. The lock is
+    removed with ``snakemake ARGUMENTS --unlock`` run in ``launch``.
+    """
+    launch = Path(launch)
+    directory = working_directory(arguments, launch)
     if not is_locked(directory):
         return True, None
+    unlock_command = " ".join(["snakemake", *arguments, "--unlock"])
     try:
         busy = snakemake_processes(directory)
     except OSError as error:
         return False, (
             f"{directory} is locked, and whether Snakemake still runs there cannot be told "
-            f"({error}); if none does, run `snakemake --unlock`, then rerun"
+            f"({error}); if none does, run `{unlock_command}`, then rerun"
         )
     if busy:
         listed = "\n  ".join(f"pid {pid}: {command[:160]}" for pid, command in sorted(busy.items()))
@@ -108,20 +146,22 @@ def unlock_if_stale(directory: Path, snakemake: str) -> tuple[bool, str | None]:
             f"{directory} is locked by a Snakemake run that is still at work there:\n  "
             f"{listed}\nwait for it to end (or stop it), then rerun"
         )
-    unlock = subprocess.run([snakemake, "--unlock"], cwd=directory, capture_output=True,
-                            text=True)
+    unlock = subprocess.run([_program(snakemake), *arguments, "--unlock"], cwd=launch,
+                            capture_output=True, text=True)
     if unlock.returncode != 0:
-        return False, f"`snakemake --unlock` failed in {directory}:\n{unlock.stderr[-2000:]}"
+        output = (unlock.stdout + unlock.stderr)[-2000:]
+        return False, f"`{unlock_command}` failed (run in {launch.resolve()}):\n{output}"
     return True, f"removed the lock that a killed Snakemake run left in {directory}"
 
 
 def main(argv: list[str]) -> int:
-    """``python -m metacirc.stale_lock SNAKEMAKE [DIRECTORY]``: exit status 0 or 1."""
-    if not 1 <= len(argv) <= 2:
-        print("usage: python -m metacirc.stale_lock SNAKEMAKE [DIRECTORY]", file=sys.stderr)
+    """``python -m metacirc.stale_lock SNAKEMAKE [ARGS...]``, in the directory the run
+    starts in: exit status 0 (the run may start) or 1."""
+    if not argv:
+        print("usage: python -m metacirc.stale_lock SNAKEMAKE [SNAKEMAKE ARGUMENTS...]",
+              file=sys.stderr)
         return 2
-    directory = Path(argv[1] if len(argv) == 2 else ".").resolve()
-    may_run, message = unlock_if_stale(directory, argv[0])
+    may_run, message = unlock_if_stale(argv[0], argv[1:])
     if message:
         print(message, file=sys.stderr)
     return 0 if may_run else 1

@@ -22,13 +22,22 @@ iterations so far) is compared with its value ``patience`` or more iterations ea
 the relative decrease is below ``tolerance`` for every problem, the descent stops, else it
 stops at ``iterations``. A problem that has converged keeps iterating with the others (its
 best misfit and estimate can only improve). Each start's estimate is the iterate with the
-lowest misfit it reached, and each problem's estimate is its best start.
+lowest misfit it reached (its starting point where no iterate had a finite misfit, so an
+estimate always lies inside the bounds), and each problem's estimate is its best start.
+
+A problem whose best misfit is not finite, or above ``misfit_limit`` (default 1: the outputs
+miss their targets by more than one training standard deviation, root mean square), has not
+been reached: a target outside what the emulator can produce ends with its inputs pressed
+against their bounds and a large misfit. :attr:`InverseResult.reached` is ``False`` for it,
+:attr:`InverseResult.at_bound` marks the estimated inputs within :data:`AT_BOUND` of a
+bound, and :func:`solve_inverse` warns (:class:`UnreachedTargetWarning`) naming the problems.
 """
 
 from __future__ import annotations
 
 import os
 import time
+import warnings
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -44,12 +53,23 @@ ADAM_BETA_1 = 0.9
 ADAM_BETA_2 = 0.999
 ADAM_EPSILON = 1e-7
 
+#: The misfit (dimensionless, in training variances of the outputs) above which a problem
+#: counts as not reached.
+MISFIT_LIMIT = 1.0
+#: An estimate within this fraction of its input's range from a bound counts as at the bound.
+AT_BOUND = 0.01
+
 #: Columns of :func:`error_table`, in order.
 ERROR_COLUMNS = ("parameter", "mean_abs_error_percent", "max_abs_error_percent",
                  "mean_error_percent", "problems")
 
 #: A differentiable map from physical inputs ``(batch, d)`` to physical outputs ``(batch, m)``.
 Forward = Callable[[tf.Tensor], tf.Tensor]
+
+
+class UnreachedTargetWarning(UserWarning):
+    """Some problems' best misfit is not finite or above the limit: their targets were not
+    reached (see :attr:`InverseResult.reached`)."""
 
 
 @dataclass
@@ -63,7 +83,10 @@ class InverseResult:
     (not the iteration cap) ended the descent; ``seconds``: wall time of the descent
     (compilation included); ``history`` ``(H, S, d)``: the current iterate of every start of
     problem ``history_case``, recorded at ``history_iterations`` ``(H,)``; ``lower``,
-    ``upper`` ``(d,)``: the bounds; ``estimated`` ``(d,)``: the mask of estimated inputs.
+    ``upper`` ``(d,)``: the bounds; ``estimated`` ``(d,)``: the mask of estimated inputs;
+    ``reached`` ``(P,)``: whether the problem's best misfit is finite and at most the
+    ``misfit_limit`` of :func:`solve_inverse`; ``at_bound`` ``(P, d)``: whether the
+    estimate of an estimated input lies within :data:`AT_BOUND` of its range from a bound.
     """
 
     estimates: np.ndarray
@@ -78,6 +101,8 @@ class InverseResult:
     lower: np.ndarray
     upper: np.ndarray
     estimated: np.ndarray
+    reached: np.ndarray
+    at_bound: np.ndarray
 
     def spread(self, factor: float = 2.0, floor: float = 1e-6) -> np.ndarray:
         """Per-parameter spread ``(P, d)`` across the starts that fit about as well as the best.
@@ -112,6 +137,7 @@ def solve_inverse(
     history_case: int = 0,
     record_every: int = 10,
     dtype: tf.DType = tf.float32,
+    misfit_limit: float = MISFIT_LIMIT,
 ) -> InverseResult:
     """Estimate the inputs of every row of ``targets`` by batched Adam through ``forward``.
 
@@ -122,7 +148,9 @@ def solve_inverse(
     ``estimate`` ``(d,)`` booleans (default all) picks the estimated inputs; the others are
     held at ``fixed_values`` (``(d,)`` or ``(P, d)``, inside the bounds; required when an
     input is not estimated). ``starts`` random starts per problem; ``seed`` fixes them.
-    The descent and its stopping rule are described in the module docstring.
+    The descent and its stopping rule are described in the module docstring. Problems whose
+    best misfit is not finite or above ``misfit_limit`` are flagged (``reached``) and named
+    in an :class:`UnreachedTargetWarning`.
     """
     lower_v, upper_v = _bounds(lower, upper)
     d = lower_v.size
@@ -148,6 +176,8 @@ def solve_inverse(
         raise ValueError(f"history_case must be in [0, {P - 1}], got {history_case}")
     if not learning_rate > 0:
         raise ValueError(f"learning_rate must be positive, got {learning_rate}")
+    if not misfit_limit > 0:
+        raise ValueError(f"misfit_limit must be positive, got {misfit_limit}")
 
     S = int(starts)
     rows = P * S
@@ -184,8 +214,15 @@ def solve_inverse(
     misfit = descent.best_misfit().reshape(P, S)
     start_estimates = descent.best_x().reshape(P, S, d)
     best_start = np.argmin(misfit, axis=1)
+    estimates = start_estimates[np.arange(P), best_start]
+    problem_misfit = misfit[np.arange(P), best_start]
+    reached = np.isfinite(problem_misfit) & (problem_misfit <= misfit_limit)
+    margin = AT_BOUND * (upper_v - lower_v)
+    at_bound = mask & ((estimates <= lower_v + margin) | (estimates >= upper_v - margin))
+    if not reached.all():
+        _warn_unreached(problem_misfit, reached, at_bound, misfit_limit)
     return InverseResult(
-        estimates=start_estimates[np.arange(P), best_start],
+        estimates=estimates,
         start_estimates=start_estimates,
         misfit=misfit,
         best_start=best_start,
@@ -197,6 +234,26 @@ def solve_inverse(
         lower=lower_v,
         upper=upper_v,
         estimated=mask,
+        reached=reached,
+        at_bound=at_bound,
+    )
+
+
+def _warn_unreached(misfit: np.ndarray, reached: np.ndarray, at_bound: np.ndarray,
+                    limit: float) -> None:
+    """Warn about the problems not reached: their indices, best misfits and inputs at a bound."""
+    missed = np.flatnonzero(~reached)
+    listed = ", ".join(
+        f"{p} (misfit {misfit[p]:.3g}, {int(at_bound[p].sum())} inputs at a bound)"
+        for p in missed[:10]
+    )
+    more = f" and {missed.size - 10} more" if missed.size > 10 else ""
+    warnings.warn(
+        f"{missed.size} of {reached.size} inverse problems did not reach their targets (best "
+        f"misfit not finite or above {limit:g} training variances): problems {listed}{more}; "
+        "their targets may lie outside what the emulator can produce",
+        UnreachedTargetWarning,
+        stacklevel=3,
     )
 
 
@@ -258,7 +315,8 @@ class _Descent:
         self.step = tf.Variable(0.0, dtype=dtype)
         self.lr = tf.constant(learning_rate, dtype)
         self.best_loss = tf.Variable(tf.fill([rows], tf.constant(np.inf, dtype)))
-        self.best_inputs = tf.Variable(tf.zeros([rows, d], dtype))
+        # the start until an iterate has a finite misfit: an estimate is always in bounds
+        self.best_inputs = tf.Variable(self.physical(self.psi))
         self._run = tf.function(self._chunk)
         self._evaluate = tf.function(self._evaluate_and_keep)
 
@@ -272,6 +330,7 @@ class _Descent:
         return tf.reduce_mean(tf.square((y - self.targets) * self.inv_scale), axis=1)
 
     def _keep_best(self, x: tf.Tensor, loss: tf.Tensor) -> None:
+        loss = tf.where(tf.math.is_nan(loss), tf.constant(np.inf, self.dtype), loss)
         improved = loss < self.best_loss
         self.best_loss.assign(tf.where(improved, loss, self.best_loss))
         self.best_inputs.assign(tf.where(improved[:, None], x, self.best_inputs))

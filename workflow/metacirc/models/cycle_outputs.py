@@ -3,7 +3,8 @@
 Every function takes ``observed`` (B, S + 1, n_observed), the observables of the final
 cycle on a uniform grid of S intervals including both ends (as returned by
 :func:`metacirc.models.solver.solve_periodic`), and the index of a channel; it returns a
-(B,) array in the channel's unit. Definitions (spec §1):
+(B,) array in the channel's unit. Definitions (every output is taken on the last cycle,
+once the periodic steady state is reached):
 
 - mean X = (1/T)∫X dt, by the trapezoid rule on the grid (for a periodic signal the
   rectangle rule, spectrally accurate for smooth signals);

@@ -12,7 +12,7 @@ import pandas as pd
 import seaborn as sns
 
 from metacirc.filtering import runs_by_status
-from metacirc.io import atomic_path
+from metacirc.plots.figures import save_figure
 
 
 def plot_filter_report(
@@ -77,8 +77,7 @@ def plot_filter_report(
         loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=8, frameon=False
     )
     fig.tight_layout()
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, dpi=120)
+    save_figure(fig, target, dpi=120)
     plt.close(fig)
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from metacirc.analysis.morris import OVERALL
-from metacirc.io import atomic_path
+from metacirc.plots.figures import save_figure
 
 #: Colour of the labels of the metamodel inputs (``sampled: true``).
 SAMPLED_COLOUR = "#c44e52"
@@ -55,6 +55,5 @@ def plot_morris_ranking(
     fig.text(0.01, 0.005, "● metamodel input (sampled: true); rows ordered by overall rank",
              fontsize=7, color=SAMPLED_COLOUR)
     fig.tight_layout()
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, dpi=150)
+    save_figure(fig, target, dpi=150)
     plt.close(fig)

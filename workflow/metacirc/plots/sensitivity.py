@@ -2,8 +2,12 @@
 
 The tables are those of :mod:`metacirc.analysis.sobol` (columns ``output``, ``input``,
 ``S1``, ``S1_conf``, ``ST``, ``ST_conf``) with a ``source`` column naming where the indices
-come from: ``0d`` (the 0D model), ``nn``, ``pce``, ``gp``, ... Every figure is written as
-PNG at ``target`` (which must end in ``.png``) and as PDF beside it, both atomically.
+come from, as the rule sensitivity_analysis computes them: ``0d`` (the simulated Saltelli
+design of the 0D model), the network the study's first (``nn`` or ``nn_paper``: sampled on a
+larger Saltelli design), ``pce`` (read from its coefficients) and, for a signal, ``lstm`` or
+``nn_signal``. A GP is never a source (it has neither gradients nor analytic indices, and
+the study does not sample it). Every figure is written as PNG at ``target`` (which must end
+in ``.png``) and as PDF beside it, both atomically.
 """
 
 from __future__ import annotations
@@ -22,10 +26,14 @@ import seaborn as sns
 
 from metacirc.plots.figures import save_png_and_pdf
 
-#: Display order of the sources; others follow in the order they appear.
-SOURCE_ORDER = ("0d", "nn", "pce", "gp")
+#: Display order of the sources the Sobol' study computes; others follow in the order
+#: they appear.
+SOURCE_ORDER = ("0d", "nn", "nn_paper", "pce", "lstm", "nn_signal")
 #: Labels of the sources in legends and titles.
-SOURCE_LABELS = {"0d": "0D model", "nn": "NN", "pce": "PCE", "gp": "GP"}
+SOURCE_LABELS = {"0d": "0D model", "nn": "NN", "nn_paper": "NN (paper)", "pce": "PCE",
+                 "lstm": "LSTM", "nn_signal": "NN (signal)"}
+#: The network sources, one of which the |0D − network| panel of the heat maps compares.
+NETWORK_SOURCES = ("nn", "nn_paper")
 
 
 def source_label(source: str) -> str:
@@ -43,19 +51,16 @@ def ordered_sources(sources: Sequence[str]) -> list[str]:
 def plot_sobol_heatmaps(
     table: pd.DataFrame, model: str, target: str | os.PathLike[str], index: str = "ST"
 ) -> None:
-    """Heat maps of ``index`` (outputs × inputs), one per source, plus |0D − NN| if both exist.
+    """Heat maps of ``index`` (outputs × inputs), one per source, plus |0D − network| where
+    the table has the 0D indices and a network's (``nn``, else ``nn_paper``).
 
     Sources share the colour scale [0, 1]; the difference panel has its own. Cells are
     annotated with the value. Outputs and inputs keep their order of first appearance.
     """
     _require_columns(table, ["source", "output", "input", index], "plot_sobol_heatmaps")
-    sources = ordered_sources(table["source"])
     outputs = list(dict.fromkeys(table["output"]))
     inputs = list(dict.fromkeys(table["input"]))
-    grids = {s: _grid(table[table["source"] == s], index, outputs, inputs) for s in sources}
-    panels = [(source_label(s), grids[s], False) for s in sources]
-    if "0d" in grids and "nn" in grids:
-        panels.append(("|0D − NN|", (grids["0d"] - grids["nn"]).abs(), True))
+    panels = heatmap_panels(table, index)
 
     sns.set_theme(style="whitegrid", context="notebook")
     width = 3.5 + 0.55 * len(inputs)
@@ -84,6 +89,22 @@ def plot_sobol_heatmaps(
     fig.suptitle(f"{model}: {'total' if index == 'ST' else 'first-order'} Sobol' indices")
     fig.tight_layout()
     save_png_and_pdf(fig, target)
+
+
+def heatmap_panels(table: pd.DataFrame, index: str = "ST") -> list[tuple[str, pd.DataFrame, bool]]:
+    """The panels of :func:`plot_sobol_heatmaps`: ``(title, outputs × inputs grid of index,
+    whether it is a difference)``, one per source in display order, then |0D − network|
+    where the table has the 0D indices and a network's (``nn``, else ``nn_paper``)."""
+    sources = ordered_sources(table["source"])
+    outputs = list(dict.fromkeys(table["output"]))
+    inputs = list(dict.fromkeys(table["input"]))
+    grids = {s: _grid(table[table["source"] == s], index, outputs, inputs) for s in sources}
+    panels = [(source_label(s), grids[s], False) for s in sources]
+    network = next((s for s in NETWORK_SOURCES if s in grids), None)
+    if "0d" in grids and network is not None:
+        panels.append((f"|0D − {source_label(network)}|",
+                       (grids["0d"] - grids[network]).abs(), True))
+    return panels
 
 
 def plot_sobol_bars(table: pd.DataFrame, output: str, target: str | os.PathLike[str]) -> None:

@@ -1,4 +1,4 @@
-"""Time-varying elastance chamber and its raised-cosine activation (spec §2).
+"""Time-varying elastance chamber and its raised-cosine activation.
 
 A chamber of volume ``V`` (mL) has pressure p = (E_B + E_A·e(t))·(V − V0) (mmHg), with
 passive elastance E_B and active elastance E_A (mmHg/mL). The activation e(t) ∈ [0, 1]

@@ -1,8 +1,10 @@
 """Vessel blocks: linear and quadratic resistances, compliances, a distensible resistance.
 
-Conventions (spec §2): a compliant vessel stores a volume ``V`` (mL) and has pressure
-``P = (V − V_unstressed) / C``; a resistance carries the flow ``Q`` (mL/s) from its
-upstream to its downstream node. Every function acts on one sample and is ``numba.njit``.
+Conventions (those of every model here: pressures in mmHg, volumes in mL, flows in mL/s,
+resistances in mmHg·s/mL, compliances in mL/mmHg): a compliant vessel stores a volume
+``V`` (mL) and has pressure ``P = (V − V_unstressed) / C``; a resistance carries the flow
+``Q`` (mL/s) from its upstream to its downstream node. Every function acts on one sample
+and is ``numba.njit``.
 """
 
 from __future__ import annotations

@@ -1,0 +1,115 @@
+"""The stale lock of a study run with ``--directory`` (metacirc.stale_lock): the directory
+checked is the one in the run's arguments, its lock is removed by ``snakemake ARGS --unlock``
+run from the repository root, and a ``--directory .test`` run killed with SIGKILL resumes
+with ``make run ARGS="--directory .test"`` as the default study does."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from metacirc.stale_lock import is_locked, main, unlock_if_stale, working_directory
+from workflow_copy import copy_workflow, session_alive, wait_for
+
+BIN = Path(sys.executable).parent
+SNAKEMAKE = str(BIN / "snakemake")
+
+
+def _checkout(repo: Path, target: Path) -> Path:
+    """A copy of the workflow as a user's checkout has it: the Makefile, the ``.test`` study
+    (without what a run of it left) and ``.venv`` (a link to this environment)."""
+    workdir = copy_workflow(repo, target)
+    shutil.copy(repo / "Makefile", workdir / "Makefile")
+    shutil.copytree(repo / ".test", workdir / ".test",
+                    ignore=shutil.ignore_patterns(".snakemake", "results", "logs", "benchmarks"))
+    (workdir / ".venv").symlink_to(BIN.parent)
+    return workdir
+
+
+def _fake_lock(directory: Path) -> None:
+    """The lock files a Snakemake run killed with SIGKILL leaves in ``directory``."""
+    locks = directory / ".snakemake" / "locks"
+    locks.mkdir(parents=True)
+    (locks / "0.input.lock").write_text(str(directory / "config" / "config.yaml") + "\n")
+    (locks / "0.output.lock").write_text(str(directory / "results" / "a") + "\n")
+
+
+def test_the_directory_checked_is_the_one_in_the_arguments(tmp_path):
+    assert working_directory([], tmp_path) == tmp_path.resolve()
+    assert working_directory(["--cores", "4"], tmp_path) == tmp_path.resolve()
+    study = (tmp_path / ".test").resolve()
+    for arguments in (["--directory", ".test"], ["--cores", "4", "--directory", ".test"],
+                      ["--directory=.test", "--cores", "2"], ["-d", ".test"], ["-d.test"],
+                      ["--directory", str(study), "results/perfusion/design.parquet"]):
+        assert working_directory(arguments, tmp_path) == study, arguments
+
+
+def test_a_stale_lock_in_the_study_directory_is_removed_from_the_repository_root(
+    repo, tmp_path, monkeypatch, capsys
+):
+    workdir = _checkout(repo, tmp_path / "checkout")
+    study = workdir / ".test"
+    _fake_lock(study)
+    monkeypatch.chdir(workdir)  # as make does: the repository root, a relative snakemake
+    # the root is not locked: a plain run has nothing to remove, and leaves .test locked
+    assert main([".venv/bin/snakemake"]) == 0 and is_locked(study)
+    assert main([".venv/bin/snakemake", "--cores", "1", "--directory", ".test"]) == 0
+    assert f"removed the lock that a killed Snakemake run left in {study.resolve()}" in (
+        capsys.readouterr().err
+    )
+    assert not is_locked(study) and not is_locked(workdir)
+    assert unlock_if_stale(".venv/bin/snakemake", ["--directory", ".test"]) == (True, None)
+
+
+def test_a_failed_unlock_says_which_command_failed(repo, tmp_path):
+    workdir = _checkout(repo, tmp_path / "checkout")
+    _fake_lock(workdir / "elsewhere")
+    # a --snakefile that is not there: Snakemake cannot unlock, and the lock stays
+    arguments = ["--directory", "elsewhere", "--snakefile", "missing.smk"]
+    may_run, message = unlock_if_stale(SNAKEMAKE, arguments, launch=workdir)
+    assert not may_run and is_locked(workdir / "elsewhere")
+    assert "`snakemake --directory elsewhere --snakefile missing.smk --unlock` failed" in message
+
+
+@pytest.mark.slow
+def test_a_test_study_killed_mid_job_resumes_with_the_readme_command(repo, tmp_path):
+    workdir = _checkout(repo, tmp_path / "checkout")
+    study = workdir / ".test"
+    make = ["make", "run", "ARGS=--directory .test", "-o", ".venv/.installed"]
+    shard_logs = study / "logs" / "simulate_shard" / "perfusion"
+    with (tmp_path / "first.log").open("w") as log:
+        first = subprocess.Popen([".venv/bin/snakemake", "--directory", ".test"], cwd=workdir,
+                                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        wait_for(lambda: first.poll() is not None or (shard_logs.is_dir()
+                                                        and any(shard_logs.iterdir())),
+                  120, "a simulation shard to start")
+        assert first.poll() is None, (tmp_path / "first.log").read_text()[-3000:]
+        refused = subprocess.run(make, cwd=workdir, capture_output=True, text=True, timeout=60)
+        assert refused.returncode != 0 and "still at work" in refused.stderr, refused.stderr
+        assert f"{study.resolve()} is locked" in refused.stderr
+        os.kill(first.pid, signal.SIGKILL)
+        first.wait()
+        assert is_locked(study) and any((study / ".snakemake" / "incomplete").iterdir())
+        wait_for(lambda: not session_alive(first.pid), 120, "the killed run's jobs to end")
+    finally:
+        if session_alive(first.pid):
+            os.killpg(first.pid, signal.SIGKILL)
+    rerun = subprocess.run(make, cwd=workdir, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stdout[-3000:] + rerun.stderr[-3000:]
+    assert f"removed the lock that a killed Snakemake run left in {study.resolve()}" in (
+        rerun.stderr
+    )
+    assert not is_locked(study) and not (workdir / "results").exists()
+    assert not any((study / ".snakemake" / "incomplete").glob("*"))
+    counts = pd.read_csv(study / "results" / "perfusion" / "status_counts.csv")
+    assert counts["count"].sum() == 88
+    planned = subprocess.run([SNAKEMAKE, "-n", "--directory", ".test"], cwd=workdir,
+                             capture_output=True, text=True, timeout=300)
+    assert "Nothing to be done" in planned.stdout, planned.stdout[-3000:]
