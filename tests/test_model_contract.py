@@ -1,4 +1,5 @@
-"""Every registered model keeps the shared contract of ``Model.simulate``.
+"""Every built-in model keeps the shared contract of ``Model.simulate``, and a new one is
+its module, its parameter-space file and one catalog line.
 
 The same checks run on each model: defaults simulate to ``ok`` with finite outputs in the
 declared columns; a NaN or out-of-bounds input gives ``invalid_input`` naming the input;
@@ -9,20 +10,43 @@ other samples of its batch.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from metacirc.models import REGISTRY, load_model
+import yaml
+from metacirc.config import (
+    ConfigError,
+    build_model,
+    check_models,
+    model_settings,
+    validate_config,
+)
+from metacirc.models import CATALOG, catalog, load_model
 from metacirc.models.base import INVALID_INPUT, OK, STATUSES
 from metacirc.parameters import ParameterSpaceError
 from metacirc.sampling import saltelli_design
 
 
-@pytest.fixture(scope="module", params=sorted(REGISTRY))
+@pytest.fixture(scope="module", params=sorted(CATALOG))
 def model(request):
     return load_model(request.param)
+
+
+def test_the_class_is_the_catalog_line_s(model):
+    entry = CATALOG[model.name]
+    assert entry.model_class() is type(model)
+    assert type(model).variants == entry.variants
+    assert model.variant == entry.variants[0]
+
+
+def test_a_signal_s_declared_grid_is_the_one_the_model_samples(model):
+    for signal in model.space.signal_outputs:
+        times = model.space.signal_times(signal.name)
+        if hasattr(model, "sample_times_s"):
+            np.testing.assert_allclose(times, model.sample_times_s, rtol=0, atol=1e-9)
 
 
 def _defaults(model, n: int = 1) -> pd.DataFrame:
@@ -86,3 +110,99 @@ def test_numba_cache_is_keyed_on_the_model_sources(tmp_path):
     before = source_digest(tmp_path)
     component.write_text("def flow(dp): return 2 * dp\n")
     assert source_digest(tmp_path) != before
+
+
+# -------------------------------------------------- a new built-in model: two files, one line
+
+LUNG_MODULE = """
+from metacirc.models.base import Model, SimulationResult, ok_status
+from metacirc.models.catalog import variants_of
+
+
+class LungModel(Model):
+    name = "lung"
+    variants = variants_of("lung")
+
+    def _simulate(self, values):
+        status, reason = ok_status(len(values["compliance"]))
+        gain = self.options["gain"] * (2.0 if self.variant == "stiff" else 1.0)
+        volume = gain * values["compliance"] * values["pressure"]
+        return SimulationResult({"volume": volume}, status, reason)
+"""
+
+LUNG_SPACE = {
+    "name": "lung",
+    "inputs": [
+        {"name": "compliance", "unit": "mL/mmHg", "low": 10.0, "high": 100.0, "default": 50.0,
+         "description": "lung compliance"},
+        {"name": "pressure", "unit": "mmHg", "low": 1.0, "high": 20.0, "default": 5.0,
+         "description": "driving pressure", "sampled": False},
+    ],
+    "outputs": [{"name": "volume", "unit": "mL", "description": "tidal volume",
+                 "range": [10.0, 4000.0]}],
+    "options": {"gain": 1.0},
+}
+
+
+def _lung_problems(options):
+    return [] if options["gain"] > 0 else [("gain", options["gain"], "a number > 0")]
+
+
+@pytest.fixture
+def lung(tmp_path, monkeypatch):
+    """Model ``lung`` added as a new built-in model is: its module, its
+    config/models/lung.yaml and its catalog line (no other file of the package edited)."""
+    (tmp_path / "lung_model.py").write_text(LUNG_MODULE)
+    shipped = tmp_path / "config" / "models"
+    shipped.mkdir(parents=True)
+    (shipped / "lung.yaml").write_text(yaml.safe_dump(LUNG_SPACE, sort_keys=False))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(catalog, "MODEL_CONFIG_DIR", shipped)  # where the shipped files are
+    monkeypatch.setitem(CATALOG, "lung", catalog.BuiltIn(
+        "lung_model:LungModel", ("relaxed", "stiff"), _lung_problems))
+    monkeypatch.chdir(tmp_path)
+    yield tmp_path
+    sys.modules.pop("lung_model", None)
+
+
+def _study(models: dict) -> dict:
+    return validate_config({"models": models, "morris": {"enabled": False}})
+
+
+def test_a_new_built_in_model_is_two_files_and_one_catalog_line(lung):
+    config = _study({"lung": {"variant": "stiff", "options": {"gain": 3.0}}})
+    check_models(config)
+    model = build_model(model_settings(config, "lung"))
+    assert type(model).variants == ("relaxed", "stiff")
+    table = model.simulate(pd.DataFrame({"compliance": [20.0, 40.0]}))
+    assert list(table["status"]) == [OK, OK]
+    assert list(table["volume"]) == [2 * 3.0 * 20.0 * 5.0, 2 * 3.0 * 40.0 * 5.0]
+    assert load_model("lung").variant == "relaxed"
+    # one model twice under its own keys, as for the shipped models
+    check_models(_study({"lung": {}, "lung_stiff": {"model": "lung", "variant": "stiff"}}))
+
+
+def test_a_new_built_in_model_gets_every_check(lung):
+    own = dict(LUNG_SPACE, inputs=LUNG_SPACE["inputs"][:1])
+    (lung / "my_lung.yaml").write_text(yaml.safe_dump(own))
+    config = _study({
+        "lung": {"variant": "during", "options": {"gain": -1.0, "gian": 2.0}},
+        "lung_own": {"model": "lung", "space_file": "my_lung.yaml"},
+    })
+    with pytest.raises(ConfigError) as error:
+        check_models(config)
+    message = str(error.value)
+    for part in (
+        "config field models.lung.variant: model 'lung' has no variant 'during'; allowed "
+        "variants are ['relaxed', 'stiff']",
+        "config field models.lung.options: unknown key(s) ['gian']",
+        "config field models.lung_own.space_file: my_lung.yaml: inputs do not fit the lung "
+        "model: missing pressure",
+    ):
+        assert part in message, message
+    with pytest.raises(ConfigError, match=r"config field models\.lung\.options\.gain: -1\.0 is "
+                       r"not allowed; it must be a number > 0"):
+        check_models(_study({"lung": {"options": {"gain": -1.0}}}))
+    with pytest.raises(ConfigError, match=r"config field models\.x\.model: 'heart' is not one of "
+                       r"\['perfusion', 'liver', 'pah', 'lung'\]"):
+        _study({"x": {"model": "heart"}})

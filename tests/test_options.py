@@ -10,16 +10,17 @@ from pathlib import Path
 import pytest
 import yaml
 from metacirc.config import ConfigError, check_models, simulation_batch_size, validate_config
-from metacirc.models import MODEL_CONFIG_DIR, REGISTRY
-from metacirc.models.interfaces import INTERFACES
-from metacirc.models.option_checks import CHECKS, option_problems
+from metacirc.models import CATALOG, MODEL_CONFIG_DIR, load_model
+from metacirc.models.catalog import check_interface
 from metacirc.models.options import (
     OptionError,
     complete_options,
+    option_problems,
     settle_options,
+    settle_space_options,
     shipped_options,
 )
-from metacirc.parameters import ParameterSpaceError, load_parameter_space
+from metacirc.parameters import SIGNAL_FIELDS, ParameterSpaceError, load_parameter_space
 from workflow_copy import copy_workflow
 
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
@@ -33,26 +34,18 @@ def _shipped_data(model: str) -> dict:
 # ------------------------------------------------------------------ the models' interfaces
 
 
-def test_every_model_declares_its_interface_and_option_checks():
-    assert set(INTERFACES) == set(REGISTRY) == set(CHECKS)
+@pytest.mark.parametrize("model", sorted(CATALOG))
+def test_shipped_options_pass_their_checks(model):
+    assert option_problems(model, _shipped_data(model)["options"]) == []
 
 
-@pytest.mark.parametrize("model", sorted(REGISTRY))
-def test_shipped_files_fit_the_declared_inputs_and_outputs(model):
-    data = _shipped_data(model)
-    interface = INTERFACES[model]
-    assert sorted(e["name"] for e in data["inputs"]) == sorted(interface.inputs)
-    assert [e["name"] for e in data["outputs"]] == list(interface.outputs)
-    for entry in data["outputs"]:
-        assert (entry.get("size", 1) > 1) == (entry["name"] in interface.signals)
-    assert option_problems(model, data["options"]) == []
-
-
-def test_the_pah_model_takes_its_names_from_the_interface():
+def test_the_pah_parameter_row_names_are_the_shipped_inputs():
+    """pah.py orders its parameter row itself; the names must be the shipped file's."""
     from metacirc.models import pah
 
-    assert pah.INPUT_NAMES == INTERFACES["pah"].inputs
-    assert pah.OUTPUT_NAMES == INTERFACES["pah"].outputs
+    space = load_parameter_space(MODEL_CONFIG_DIR / "pah.yaml")
+    assert sorted(pah.INPUT_NAMES) == sorted(space.input_names)
+    assert len(set(pah.INPUT_NAMES)) == len(pah.INPUT_NAMES)
 
 
 def _edited(model: str, change) -> dict:
@@ -73,30 +66,36 @@ def _edited(model: str, change) -> dict:
         ("perfusion", lambda d: d["inputs"].append({**d["inputs"][0], "name": "hematocrit"}),
          ["inputs do not fit the perfusion model: missing none", "unknown hematocrit",
           "stenosis_area_reduction, cardiac_output"]),
-        ("perfusion", lambda d: d["outputs"][0].update(size=1),
+        ("perfusion", lambda d: d["outputs"].__setitem__(0, {
+            k: v for k, v in d["outputs"][0].items() if k not in SIGNAL_FIELDS} | {"size": 1}),
          ["output concentration is a signal", "at least 2, got 1"]),
+        ("perfusion", lambda d: d["outputs"][4].pop("range") and d["outputs"][4].update(size=3),
+         ["output organ_flow of the perfusion model is a scalar", "got 3"]),
     ],
 )
 def test_a_file_that_does_not_fit_its_model_is_rejected_naming_it(
     write_space, model, change, expected
 ):
     path = write_space(_edited(model, change), name=f"my_{model}.yaml")
-    with pytest.raises(ParameterSpaceError) as error:
-        load_parameter_space(path)
-    message = str(error.value)
-    assert message.startswith(str(path))
-    for part in expected:
-        assert part in message, message
+    space = load_parameter_space(path)  # a valid file: it fits no model in particular
+    for build in (lambda: check_interface(model, space),
+                  lambda: load_model(model, space_file=path)):
+        with pytest.raises(ParameterSpaceError) as error:
+            build()
+        message = str(error.value)
+        assert message.startswith(str(path))
+        for part in expected:
+            assert part in message, message
 
 
 def test_a_study_with_a_file_that_does_not_fit_fails_its_check(write_space, repo, monkeypatch):
-    path = write_space(_edited("perfusion", lambda d: d["inputs"].pop(0)), name="p.yaml")
+    path = write_space(_edited("perfusion", lambda d: d["inputs"].pop(1)), name="p.yaml")
     monkeypatch.chdir(repo)
     config = validate_config({"models": {"perfusion": {"space_file": str(path)}}})
     with pytest.raises(ConfigError) as error:
         check_models(config)
     assert f"config field models.perfusion.space_file: {path}" in str(error.value)
-    assert "missing stenosis_area_reduction" in str(error.value)
+    assert "missing cardiac_output" in str(error.value)
 
 
 # --------------------------------------------------------------------- reading the options
@@ -126,14 +125,17 @@ def test_unknown_and_mistyped_keys_are_all_listed_with_the_allowed_keys():
         complete_options(defaults, {"solver": 3}, "options")
 
 
-@pytest.mark.parametrize("model", sorted(REGISTRY))
+@pytest.mark.parametrize("model", sorted(CATALOG))
 def test_a_file_with_some_options_is_completed_from_the_shipped_file(write_space, model):
     data = _shipped_data(model)
     shipped = data["options"]
     first = next(iter(shipped))
     data["options"] = {first: shipped[first]}
-    space = load_parameter_space(write_space(data)).with_options(None)
+    space = settle_space_options(load_parameter_space(write_space(data)), None, builtin=model)
     assert space.options == shipped_options(model)
+    # a user model's own file is its defaults: nothing is added from a shipped file
+    assert settle_space_options(load_parameter_space(write_space(data)), None).options == {
+        first: shipped[first]}
 
 
 def test_an_unknown_option_in_a_file_names_the_file(write_space):
@@ -141,7 +143,7 @@ def test_an_unknown_option_in_a_file_names_the_file(write_space):
     data["options"]["max_cycle"] = 10
     path = write_space(data, name="my_pah.yaml")
     with pytest.raises(OptionError, match=rf"{path}: options: unknown key\(s\) \['max_cycle'\]"):
-        load_parameter_space(path).with_options(None)
+        settle_space_options(load_parameter_space(path), None, builtin="pah")
 
 
 def test_a_bad_value_is_reported_where_it_was_set(write_space):
@@ -203,8 +205,6 @@ def test_the_liver_calibration_values_are_checked_where_present():
 
 
 def test_the_models_run_the_same_check_when_built():
-    from metacirc.models import load_model
-
     with pytest.raises(OptionError, match=r"perfusion options\.dose_mg: 'abc' is not allowed"):
         load_model("perfusion", options={"dose_mg": "abc"})
 

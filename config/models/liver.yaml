@@ -1,4 +1,4 @@
-# Model 1: portal pressure after partial hepatectomy (spec/models.md §3).
+# Model 1: portal pressure after partial hepatectomy.
 #
 # Closed-loop circulation with four time-varying elastance chambers, smooth valves, a
 # pulmonary circulation, systemic arteries feeding the hepatic artery and the digestive
@@ -204,7 +204,7 @@ options:
   # Which liver is removed: right (right hepatectomy, the left lobe remains), left, or a
   # fraction f in (0, 1) of the liver's conductance (resistance R_liv/(1 - f)).
   resection: right
-  # Fixed compliances (mL/mmHg) and resistances (mmHg s/mL) of spec §3 (adult values).
+  # Fixed compliances (mL/mmHg) and resistances (mmHg s/mL), adult values.
   compliances_ml_per_mmhg:
     systemic_arteries: 1.5
     portal: 15.0

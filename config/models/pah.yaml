@@ -1,4 +1,4 @@
-# Model 2: pulmonary arterial hypertension and a Potts shunt (spec/models.md §4).
+# Model 2: pulmonary arterial hypertension and a Potts shunt.
 #
 # Four single-fibre chambers (Arts geometry, Arts–Kerckhoffs active stress) in a closed
 # loop with upper and lower body, ascending and descending aorta, aortic arch, main, left
@@ -7,8 +7,8 @@
 # workflow/metacirc/models/pah.py and components/fibre.py.
 #
 # The full parameter set is exposed (for Morris screening); the ten metamodel inputs of the
-# paper (Table model2inputsoutputs) have sampled: true, with the ranges of spec/models.md §4.
-# Defaults of the other parameters are the spec's paediatric values, except where the
+# paper (Table model2inputsoutputs) have sampled: true, with the ranges (low, high) below.
+# Defaults of the other parameters are paediatric values (at 90 bpm), except where the
 # calibration to the paper's patient moved them (pulmonary arterial compliances x1.4,
 # ventricular twitch duration slope 0.16 -> 0.14 s/um, separate inflow/outflow valve
 # resistances) so that the pre-intervention model reaches the patient (Table patdata)

@@ -1,4 +1,4 @@
-# Model 3: contrast-agent transport and organ perfusion (spec/models.md §5).
+# Model 3: contrast-agent transport and organ perfusion (no source paper: built here).
 #
 # A flow-generator heart carries an intravenous bolus of a contrast agent (indocyanine green)
 # around the body; the output is the agent's concentration in the organ of interest, 200
@@ -101,6 +101,13 @@ outputs:
       Contrast-agent concentration in the organ's blood at 200 equispaced times from
       window_start_s to window_end_s (both included; 0-120 s by default, one sample every
       0.603 s). Columns concentration_000 ... concentration_199.
+    # Its time grid: the size samples from the option window_start_s to window_end_s.
+    time: {start: window_start_s, end: window_end_s, unit: s}
+    # The scalar outputs its features stand for (a predicted signal's features are
+    # compared with them), and the input whose low and high values make the healthy and
+    # diseased examples of the signal figures.
+    features: {peak_time: peak_time, peak: peak_concentration, area: area_under_curve}
+    examples_input: stenosis_area_reduction
   - name: peak_time
     unit: s
     range: [4.0, 100.0]

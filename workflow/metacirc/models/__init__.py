@@ -1,9 +1,12 @@
-"""The 0D models and the one function that builds them: :func:`load_model`."""
+"""The 0D models and the one function that builds a built-in one: :func:`load_model`.
+
+The built-in models are listed in :mod:`metacirc.models.catalog`, one line each; a study's
+own models (entries with ``simulator:``) are built by :mod:`metacirc.models.user`.
+"""
 
 from __future__ import annotations
 
 import hashlib
-import importlib
 import os
 from pathlib import Path
 from typing import Any
@@ -11,6 +14,14 @@ from typing import Any
 from numba.core import config as numba_config
 
 from metacirc.models.base import Model
+from metacirc.models.catalog import (
+    CATALOG,
+    MODEL_CONFIG_DIR,
+    builtin,
+    check_interface,
+    shipped_space_file,
+)
+from metacirc.models.options import settle_space_options
 from metacirc.parameters import load_parameter_space
 
 
@@ -42,45 +53,28 @@ def _source_keyed_numba_cache() -> str | None:
 #: Where numba keeps this version's compiled models (set before any model module loads).
 NUMBA_CACHE_DIR = _source_keyed_numba_cache()
 
-#: Folder of the parameter-space files shipped with the workflow.
-MODEL_CONFIG_DIR = Path(__file__).resolve().parents[3] / "config" / "models"
-
-#: Model name -> (module, class). Modules load lazily, so one model's imports
-#: (numba compilation, for instance) cost nothing to a study of another.
-REGISTRY: dict[str, tuple[str, str]] = {
-    "perfusion": ("metacirc.models.perfusion", "PerfusionModel"),
-    "liver": ("metacirc.models.liver", "LiverModel"),
-    "pah": ("metacirc.models.pah", "PahModel"),
-}
-
-#: Model name -> its variants, first the default (the class's ``variants``, which a test
-#: checks), so that a study's variant is checked before any model is compiled.
-VARIANTS: dict[str, tuple[str, ...]] = {
-    "perfusion": ("default",),
-    "liver": ("default",),
-    "pah": ("post", "pre"),
-}
-
-
 def load_model(
     name: str,
     variant: str | None = None,
     space_file: str | Path | None = None,
     options: dict[str, Any] | None = None,
 ) -> Model:
-    """Build model ``name`` from its parameter-space file.
+    """Build built-in model ``name`` (a name of :data:`metacirc.models.catalog.CATALOG`)
+    from its parameter-space file.
 
-    ``space_file`` defaults to ``config/models/<name>.yaml``; ``options`` overrides the
-    file's ``options`` (an unknown key is an error); ``variant`` picks a model variant
-    (for instance ``"pre"`` for the pre-intervention PAH model).
+    ``space_file`` defaults to the shipped ``config/models/<name>.yaml``; another file must
+    have the shipped file's inputs and outputs (a :class:`ParameterSpaceError` names the
+    file and what does not fit). ``options`` overrides the file's ``options`` (an unknown
+    key or a bad value is an error); ``variant`` picks a model variant (for instance
+    ``"pre"`` for the pre-intervention PAH model).
     """
-    if name not in REGISTRY:
-        raise ValueError(f"unknown model {name!r}; allowed models are {sorted(REGISTRY)}")
-    module_name, class_name = REGISTRY[name]
-    cls = getattr(importlib.import_module(module_name), class_name)
-    path = Path(space_file) if space_file is not None else MODEL_CONFIG_DIR / f"{name}.yaml"
-    space = load_parameter_space(path).with_options(options)
+    entry = builtin(name)
+    cls = entry.model_class()
+    path = Path(space_file) if space_file is not None else shipped_space_file(name)
+    space = load_parameter_space(path)
+    check_interface(name, space)
+    space = settle_space_options(space, options, builtin=name)
     return cls(space, variant=variant)
 
 
-__all__ = ["MODEL_CONFIG_DIR", "REGISTRY", "VARIANTS", "Model", "load_model"]
+__all__ = ["CATALOG", "MODEL_CONFIG_DIR", "Model", "load_model"]

@@ -1,4 +1,9 @@
-"""Model 1: portal pressure after partial hepatectomy (spec/models.md §3).
+"""Model 1: portal pressure after partial hepatectomy.
+
+The paper names the model's inputs and outputs but publishes no equations (its sources,
+Audebert 2017 and Golse 2021, are not at hand with their appendices): the model is
+rebuilt here from public component formulations, its uncertain choices named options of
+``config/models/liver.yaml``, which also holds the adult defaults and input ranges.
 
 Closed loop of ten volumes (mL)::
 
@@ -17,8 +22,9 @@ volume states are stressed volumes) and linear resistances.
 
 Per sample:
 
-1. Resistances from the six targets (mean steady-state relations of the resistive network,
-   spec §3): R_HA = (MAP_m − P_PV,m)/Q_HA,m, R_dig = (MAP_m − P_PV,m)/Q_PV,m,
+1. Resistances from the six targets (mean steady-state relations of the resistive network:
+   what the paper's "targets used to derive resistances" means):
+   R_HA = (MAP_m − P_PV,m)/Q_HA,m, R_dig = (MAP_m − P_PV,m)/Q_PV,m,
    R_liv = (P_PV,m − P_VC,m)/(Q_HA,m + Q_PV,m), R_rem = (MAP_m − P_sv)/Q_rem with
    Q_rem = CO_m − Q_HA,m − Q_PV,m and P_sv = P_VC,m + R_ven·Q_rem; hemi-livers in parallel
    with conductance proportional to lobe volume, R_L = R_liv (V_L + V_R)/V_L,
@@ -84,10 +90,10 @@ from metacirc.models.base import (
     SimulationResult,
     ok_status,
 )
+from metacirc.models.catalog import shipped_space
 from metacirc.models.components.elastance import activation, chamber_pressure
 from metacirc.models.components.valves import valve_flow
 from metacirc.models.components.vessels import distensible_resistance
-from metacirc.models.interfaces import LIVER
 from metacirc.models.options import settle_options
 from metacirc.models.solver import (
     MeanCalibration,
@@ -133,8 +139,9 @@ N_PARAMS = 59
  O_Q_AV, O_Q_HA, O_Q_DIG, O_Q_LIVER, O_V_LA, O_V_LV, O_V_RA, O_V_RV, O_Q_ARTERIAL) = range(19)
 N_OBSERVED = 19
 
-#: The twelve outputs, in the order of config/models/liver.yaml.
-OUTPUT_NAMES = LIVER.outputs
+#: The twelve outputs, those of the shipped config/models/liver.yaml (a study's own file
+#: must have the same, checked when it is read).
+OUTPUT_NAMES: tuple[str, ...] = tuple(o.name for o in shipped_space("liver").outputs)
 
 #: L/min to mL/s.
 ML_S_PER_L_MIN = 1000.0 / 60.0
@@ -287,7 +294,8 @@ def resected_liver_resistance(
 
 
 def target_resistances(values: dict[str, np.ndarray], r_veins: float) -> dict[str, np.ndarray]:
-    """Peripheral resistances (mmHg·s/mL) derived from the six targets (spec §3)."""
+    """Peripheral resistances (mmHg·s/mL) derived from the six targets (step 1 of the module
+    docstring)."""
     q_ha = values["target_hepatic_artery_flow"] * ML_S_PER_L_MIN
     q_pv = values["target_portal_vein_flow"] * ML_S_PER_L_MIN
     q_remaining = values["target_cardiac_output"] * ML_S_PER_L_MIN - q_ha - q_pv

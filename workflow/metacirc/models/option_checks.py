@@ -1,10 +1,12 @@
 """The option values each model can run with, checked without building the model.
 
-:func:`option_problems` takes a model's settled options (every key present, see
-:mod:`metacirc.models.options`) and returns one ``(key path, value, what is allowed)``
-per bad value, all at once. The study config is checked with it at Snakemake's parse time
-(so ``options: {resection: middle}`` fails ``snakemake -n``), and the model modules call it
-through :func:`metacirc.models.options.settle_options` when they are built: one check.
+One function per built-in model (``liver_problems``, ...) takes its settled options
+(every key present, see :mod:`metacirc.models.options`) and returns one ``(key path,
+value, what is allowed)`` per bad value, all at once. A model's catalog line
+(:mod:`metacirc.models.catalog`) names its function; the study config is checked with it
+at Snakemake's parse time (so ``options: {resection: middle}`` fails ``snakemake -n``), and
+the model modules call it through :func:`metacirc.models.options.settle_options` when they
+are built: one check.
 
 Light on purpose (no numba, no model module). A key the checks do not know is not checked
 here (a model that adds an option adds its rule here); a key path that a model's file no
@@ -206,18 +208,3 @@ def perfusion_problems(options: dict[str, Any]) -> list[Problem]:
         check.problems.append(("recirculation_passes", passes,
                                "null (all passes, closed form) or an integer >= 0"))
     return check.problems
-
-
-#: Model name -> its option checks.
-CHECKS: dict[str, Callable[[dict[str, Any]], list[Problem]]] = {
-    "liver": liver_problems,
-    "pah": pah_problems,
-    "perfusion": perfusion_problems,
-}
-
-
-def option_problems(model: str, options: dict[str, Any]) -> list[Problem]:
-    """Every bad value of ``model``'s settled ``options``; empty for a model without
-    checks."""
-    check = CHECKS.get(model)
-    return check(options) if check else []

@@ -9,7 +9,9 @@ layer is merged into the one below key by key at every level, so that
 file does not have, or a mapping where the shipped file has a single value (and the
 reverse), is an error naming where it came from (the file, or the study config field),
 the key path and the allowed keys. The settled options are then checked value by value
-(:mod:`metacirc.models.option_checks`), every problem listed at once.
+(the function its catalog line names, :mod:`metacirc.models.catalog`), every problem
+listed at once. A user model (a study entry with ``simulator:``) has no shipped file: its
+own file's options are the defaults, completed by the study's overrides.
 
 Light on purpose (no numba, no model module): the study config is checked with it at
 Snakemake's parse time, which every job repeats; the model modules call the same
@@ -20,27 +22,28 @@ from __future__ import annotations
 
 import copy
 import functools
+from pathlib import Path
 from typing import Any
 
 import yaml
 
-from metacirc.parameters import SAFE_LOADER, ParameterSpaceError
+from metacirc.models.catalog import CATALOG, Problem, shipped_space_file
+from metacirc.parameters import (
+    SAFE_LOADER,
+    OptionError,
+    ParameterSpace,
+    ParameterSpaceError,
+    complete_options,
+)
 
-
-class OptionError(ParameterSpaceError):
-    """Options that do not fit their model: ``problems`` holds one line per problem, each
-    naming where the value came from, its key path and what is allowed."""
-
-    def __init__(self, problems: list[str]) -> None:
-        self.problems = list(problems)
-        super().__init__("invalid model options:\n  " + "\n  ".join(self.problems))
+__all__ = [
+    "OptionError", "check_options", "complete_options", "option_problems",
+    "settle_options", "settle_space_options", "shipped_options",
+]
 
 
 @functools.cache
-def _shipped(model: str) -> dict[str, Any]:
-    from metacirc.models import MODEL_CONFIG_DIR
-
-    path = MODEL_CONFIG_DIR / f"{model}.yaml"
+def _shipped(path: Path) -> dict[str, Any]:
     with path.open() as handle:
         options = (yaml.load(handle, Loader=SAFE_LOADER) or {}).get("options") or {}
     if not isinstance(options, dict):
@@ -49,58 +52,15 @@ def _shipped(model: str) -> dict[str, Any]:
 
 
 def shipped_options(model: str) -> dict[str, Any]:
-    """Every option of ``model`` with its default: the ``options`` of the shipped
+    """Every option of built-in ``model`` with its default: the ``options`` of the shipped
     ``config/models/<model>.yaml`` (a fresh copy; the file is read once per process)."""
-    return copy.deepcopy(_shipped(model))
+    return copy.deepcopy(_shipped(shipped_space_file(model)))
 
 
-def _join(where: str, path: tuple[str, ...]) -> str:
-    return ".".join((where, *path)) if path else where
-
-
-def _merge(default: Any, given: Any, where: str, path: tuple[str, ...], problems: list[str]):
-    if isinstance(default, dict):
-        if not isinstance(given, dict):
-            problems.append(
-                f"{_join(where, path)}: must be a mapping with the keys {sorted(default)}, "
-                f"got {given!r}"
-            )
-            return copy.deepcopy(default)
-        unknown = sorted(str(k) for k in set(given) - set(default))
-        if unknown:
-            problems.append(
-                f"{_join(where, path)}: unknown key(s) {unknown}; allowed keys are "
-                f"{sorted(default)}"
-            )
-        return {
-            key: _merge(value, given[key], where, (*path, key), problems)
-            if key in given else copy.deepcopy(value)
-            for key, value in default.items()
-        }
-    if isinstance(given, dict):
-        problems.append(
-            f"{_join(where, path)}: must be a single value (default {default!r}), not a "
-            f"mapping"
-        )
-        return copy.deepcopy(default)
-    return copy.deepcopy(given)
-
-
-def complete_options(
-    defaults: dict[str, Any], given: dict[str, Any] | None, where: str
-) -> dict[str, Any]:
-    """``given`` completed key by key, at every level, from ``defaults``.
-
-    ``where`` names the origin of ``given`` and is the root of every key path in an error
-    (``"config/models/my_liver.yaml: options"``, ``"config field models.liver.options"``).
-    Raises :class:`OptionError` listing every unknown key and every mapping given for a
-    single value (or the reverse).
-    """
-    problems: list[str] = []
-    merged = _merge(defaults, given if given is not None else {}, where, (), problems)
-    if problems:
-        raise OptionError(problems)
-    return merged
+def option_problems(model: str, options: dict[str, Any]) -> list[Problem]:
+    """Every bad value of built-in ``model``'s settled ``options`` (its catalog line's
+    ``option_checks``); empty for a model without checks."""
+    return CATALOG[model].option_problems(options) if model in CATALOG else []
 
 
 def _lookup(options: dict[str, Any], path: str) -> bool:
@@ -122,15 +82,12 @@ def settle_options(
 ) -> dict[str, Any]:
     """The options a ``model`` runs with: shipped defaults, then the options of the
     parameter-space file ``source``, then ``overrides``, each completing the one before
-    (:func:`complete_options`), then every value checked
-    (:func:`metacirc.models.option_checks.option_problems`).
+    (:func:`complete_options`), then every value checked (:func:`option_problems`).
 
     ``overrides_where`` names the overrides in errors (default ``"<model> options"``; the
     study check passes ``"config field models.<entry>.options"``). A bad value is reported
     at the overrides when they set it, else at the file. Raises :class:`OptionError`.
     """
-    from metacirc.models.option_checks import option_problems
-
     overrides_where = overrides_where or f"{model} options"
     settled = complete_options(shipped_options(model), file_options, f"{source}: options")
     settled = complete_options(settled, overrides, overrides_where)
@@ -149,11 +106,30 @@ def _problem(where: str, path: str, value: Any, allowed: str) -> str:
 
 
 def check_options(model: str, options: dict[str, Any], where: str) -> None:
-    """Check every value of ``model``'s settled ``options``
-    (:func:`metacirc.models.option_checks.option_problems`); ``where`` is the root of the
-    key paths in errors. Raises :class:`OptionError` listing every bad value."""
-    from metacirc.models.option_checks import option_problems
-
+    """Check every value of ``model``'s settled ``options`` (:func:`option_problems`);
+    ``where`` is the root of the key paths in errors. Raises :class:`OptionError` listing
+    every bad value."""
     problems = [_problem(where, *problem) for problem in option_problems(model, options)]
     if problems:
         raise OptionError(problems)
+
+
+def settle_space_options(
+    space: ParameterSpace,
+    overrides: dict[str, Any] | None,
+    where: str | None = None,
+    builtin: str | None = None,
+) -> ParameterSpace:
+    """A copy of ``space`` whose options are settled.
+
+    For a ``builtin`` model (its catalog name): the shipped file's options completed by
+    ``space``'s and then by ``overrides``, and every value checked
+    (:func:`settle_options`). For a user model (``builtin`` None): ``space``'s own options
+    completed by ``overrides`` (:func:`complete_options`), no value check. ``where`` names
+    the overrides in errors (``"config field models.<entry>.options"``). An unknown key or
+    a bad value is an :class:`OptionError` naming its origin, key path and what is allowed.
+    """
+    if builtin is None:
+        return space.with_options(overrides, where)
+    merged = settle_options(builtin, space.options, space.source, overrides, where)
+    return space.with_options_replaced(merged)

@@ -1,4 +1,9 @@
-"""Model 2: pulmonary arterial hypertension and a Potts shunt (spec/models.md §4).
+"""Model 2: pulmonary arterial hypertension and a Potts shunt.
+
+The paper names the model's inputs and outputs but publishes no equations (nor is its
+source, Pant et al. 2022, at hand with its appendix): the model is rebuilt here from
+public component formulations, and its uncertain choices are named options of
+``config/models/pah.yaml``, which also holds the paediatric defaults and input ranges.
 
 Four single-fibre chambers (:mod:`metacirc.models.components.fibre`) drive a closed loop::
 
@@ -22,10 +27,10 @@ The upper-body vessels branch from the ascending aorta, ahead of the arch resist
 leads to the descending aorta (where the shunt enters), so the shunt's desaturated flow
 reaches the lower body first, as after a real Potts shunt.
 
-Resistance split (spec §4): PVR is the left and right branches in parallel, the left one
-taking the share ``pa_left_flow_fraction`` of the flow; SVR likewise the upper and lower
-body (``upper_body_flow_fraction``). Within a branch of resistance R, Rp = R·r/(1 + r) and
-Rd = R/(1 + r) with r = Rp:Rd.
+Resistance split: PVR is the left and right branches in parallel, the left one taking
+the share ``pa_left_flow_fraction`` of the flow (default 0.45); SVR likewise the upper and
+lower body (``upper_body_flow_fraction``, default 0.35). Within a branch of resistance R,
+Rp = R·r/(1 + r) and Rd = R/(1 + r) with r = Rp:Rd.
 
 Shunt: Poiseuille resistance R_sh = 8μl/(π(d/2)⁴) and convective loss K_sh = k·ρ/(2A²),
 A = πd²/4, both in CGS divided by 1333.22 (mmHg·s/mL and mmHg·s²/mL²). ``k_shunt`` is the
@@ -82,6 +87,7 @@ from metacirc.models.base import (
     SimulationResult,
     ok_status,
 )
+from metacirc.models.catalog import shipped_space, variants_of
 from metacirc.models.components.fibre import (
     activation_time_s,
     beat_phase_s,
@@ -90,7 +96,6 @@ from metacirc.models.components.fibre import (
 )
 from metacirc.models.components.valves import VALVE_R_MAX, VALVE_STEEPNESS, valve_flow
 from metacirc.models.components.vessels import MMHG_IN_DYN_CM2, quadratic_resistance_flow
-from metacirc.models.interfaces import PAH
 from metacirc.models.option_checks import SHUNT_ORIGINS
 from metacirc.models.options import settle_options
 from metacirc.models.solver import (
@@ -101,10 +106,36 @@ from metacirc.models.solver import (
 )
 
 # --------------------------------------------------------------------------------------
-# Inputs: every parameter of the model, in the order of the parameter row, declared in
-# metacirc.models.interfaces (config/models/pah.yaml is checked against them when read).
+# Inputs: every parameter of the model, in the order of the parameter row (the indices
+# below). The names are those of the shipped config/models/pah.yaml, in the code's own
+# order (tests/test_options.py checks that they are the same; a study's own file is
+# checked against the shipped one when it is read).
 # --------------------------------------------------------------------------------------
-INPUT_NAMES: tuple[str, ...] = PAH.inputs
+INPUT_NAMES: tuple[str, ...] = (
+    # The ten metamodel inputs (sampled).
+    "pulmonary_vascular_resistance", "systemic_vascular_resistance", "shunt_diameter",
+    "shunt_loss_coefficient", "ventricular_max_active_stress", "rv_unloaded_volume",
+    "rv_wall_volume", "ra_wall_volume", "proximal_distal_resistance_ratio",
+    "rv_activation_onset",
+    # Heart.
+    "heart_rate", "lv_wall_volume", "la_wall_volume", "lv_unloaded_volume",
+    "la_unloaded_volume", "ra_unloaded_volume", "atrial_max_active_stress",
+    "lv_activation_onset", "la_activation_onset", "ra_activation_onset",
+    "ventricular_passive_scale", "ventricular_passive_exponent", "atrial_passive_scale",
+    "atrial_passive_exponent", "ventricular_twitch_duration_slope",
+    "atrial_twitch_duration_slope", "twitch_rise_time", "twitch_decay_time",
+    "sarcomere_reference_length", "series_elastic_stiffness", "isometric_length_slope",
+    "contractile_reference_length", "twitch_length_offset", "unloaded_shortening_velocity",
+    # Circulation.
+    "ascending_aorta_compliance", "descending_aorta_compliance", "upper_body_compliance",
+    "lower_body_compliance", "systemic_venous_compliance", "main_pa_compliance",
+    "left_pa_compliance", "right_pa_compliance", "pulmonary_venous_compliance",
+    "aortic_arch_resistance", "systemic_venous_resistance", "pulmonary_venous_resistance",
+    "pa_left_flow_fraction", "upper_body_flow_fraction", "blood_volume",
+    "inflow_valve_resistance", "outflow_valve_resistance",
+    # Shunt.
+    "shunt_length", "blood_viscosity", "blood_density",
+)
 
 (
     PVR, SVR, D_SHUNT, K_SHUNT, T0_V, V0_RV, VW_RV, VW_RA, RATIO, ON_RV,
@@ -623,9 +654,9 @@ def cycle_outputs(observed: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-#: The model's declared outputs (config/models/pah.yaml); the rest of
+#: The model's declared outputs (those of the shipped config/models/pah.yaml); the rest of
 #: :func:`cycle_outputs` are kept as extra columns.
-OUTPUT_NAMES: tuple[str, ...] = PAH.outputs
+OUTPUT_NAMES: tuple[str, ...] = tuple(o.name for o in shipped_space("pah").outputs)
 
 
 def too_stiff_reason(
@@ -661,13 +692,13 @@ class PahModel(Model):
     """
 
     name = "pah"
-    variants = ("post", "pre")
+    variants = variants_of("pah")  # ("post", "pre"), declared on its catalog line
 
     def __init__(self, space, variant: str | None = None) -> None:
         super().__init__(space, variant)
         #: The options, completed from the shipped file and checked (an unknown key or a
         #: bad value is an error naming it); the file's inputs and outputs were checked
-        #: against :data:`metacirc.models.interfaces.PAH` when it was read.
+        #: against the shipped config/models/pah.yaml when it was read.
         self.settings = settle_options(self.name, space.options, space.source)
 
     @property

@@ -298,7 +298,7 @@ class PerfusionModel(Model):
     def __init__(self, space: ParameterSpace, variant: str | None = None) -> None:
         super().__init__(space, variant)
         self.settings = PerfusionSettings.from_options(space.options, space.source)
-        # the file's outputs were checked against metacirc.models.interfaces.PERFUSION
+        # the file's outputs were checked against the shipped config/models/perfusion.yaml
         # when it was read: concentration is a signal of at least 2 samples
         self.n_samples = next(o.size for o in space.outputs if o.name == "concentration")
         self._grid_times, self._s, damping = damped_grid(
