@@ -86,3 +86,85 @@ def test_an_output_constant_up_to_solver_noise_has_no_q2():
     varied = output_metrics(1.0 + 0.1 * rng.standard_normal(200), np.full(200, 1.0),
                             np.arange(200))
     assert not varied["constant"] and np.isfinite(varied["q2"])
+
+
+# ---------------------------------------------------------------------- the sweep
+def _space(signal: bool = False):
+    from metacirc.parameters import parse_parameter_space
+
+    outputs = [{"name": "y", "unit": "1", "description": "a cheap function"}]
+    if signal:
+        outputs += [
+            {"name": "pulse", "unit": "1", "description": "a pulse", "size": 10,
+             "time": {"start": 0.0, "end": 1.0, "unit": "s"}, "features": {"peak": "peak_value"}},
+            {"name": "peak_value", "unit": "1", "description": "its peak"},
+        ]
+    return parse_parameter_space({
+        "name": "cheap",
+        "inputs": [{"name": f"x{k}", "unit": "1", "low": 0.0, "high": 1.0, "default": 0.5,
+                    "description": "an input"} for k in (1, 2)],
+        "outputs": outputs,
+    })  # fmt: skip
+
+
+def _tables(n: int, seed: int, signal: bool = False) -> pd.DataFrame:
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0.0, 1.0, (n, 2))
+    table = pd.DataFrame({"sample_id": np.arange(n), "x1": x[:, 0], "x2": x[:, 1],
+                          "y": 1.0 + x[:, 0] + x[:, 1] ** 2})
+    if signal:
+        times = np.linspace(0.0, 1.0, 10)
+        pulses = np.exp(-((times[None, :] - 0.3 - 0.4 * x[:, :1]) ** 2) / 0.02)
+        for k in range(10):
+            table[f"pulse_{k}"] = pulses[:, k]
+        table["peak_value"] = pulses.max(axis=1)
+    return table
+
+
+def test_a_cap_below_every_size_fits_nothing_and_says_so(tmp_path, caplog):
+    from metacirc.assessment.sweep import SWEEP_COLUMNS, run_sweep
+    from metacirc.assessment.tables import cap_notes
+
+    space = _space()
+    result = run_sweep(space, "gp", _tables(60, 1), _tables(20, 2), [25, 50],
+                       {"max_train": 20}, lambda n: n, tmp_path / "gp")  # fmt: skip
+    assert result.fitted_sizes == [] and result.skipped_sizes == [25, 50]
+    assert result.capped and result.metrics.empty and list(result.metrics) == SWEEP_COLUMNS
+    assert result.summary() == {"fitted_sizes": [], "skipped_sizes": [25, 50], "max_train": 20}
+    assert "no training size fitted" in caplog.text
+    note = cap_notes({"gp": result.summary()})["gp"]
+    assert note == ("gp: capped, no size fitted: max_train = 20 is below every training size "
+                    "(25, 50)")
+
+
+def test_the_sweep_keeps_timings_apart_from_its_metrics(tmp_path):
+    from metacirc.assessment.sweep import TIMING_COLUMNS, run_sweep
+    from metacirc.assessment.tables import cap_notes
+
+    result = run_sweep(_space(), "gp", _tables(60, 1), _tables(20, 2), [20, 40, 60],
+                       {"max_train": 40}, lambda n: n, tmp_path / "gp")  # fmt: skip
+    assert result.fitted_sizes == [20, 40] and result.skipped_sizes == [60]
+    assert not {"fit_seconds", "predict_seconds"} & set(result.metrics)
+    assert list(result.timings) == TIMING_COLUMNS
+    assert list(result.timings["n_train"]) == [20, 40]
+    assert (result.timings["fit_seconds"] > 0).all()
+    assert cap_notes({"gp": result.summary()})["gp"] == (
+        "gp: capped at max_train = 40, fitted up to n = 40, not at n = 60")
+    assert (tmp_path / "gp" / "40" / "timing.json").is_file()
+
+
+def test_a_signal_method_predicts_the_signal_and_assesses_its_declared_features(tmp_path):
+    from metacirc.assessment.sweep import run_sweep, sweep_targets
+    from metacirc.surrogates.registry import methods_for
+
+    space = _space(signal=True)
+    targets = sweep_targets(space, "nn_signal")
+    assert targets.signal == "pulse" and len(targets.columns) == 10
+    assert targets.features == {"peak": "peak_value"}
+    assert methods_for(space, ["pce", "lstm", "nn_signal"]) == ["pce", "lstm", "nn_signal"]
+    assert methods_for(_space(), ["pce", "lstm", "nn_signal"]) == ["pce"]
+    pytest.importorskip("tensorflow")
+    result = run_sweep(space, "nn_signal", _tables(40, 1, True), _tables(20, 2, True), [40],
+                       {"epochs": 2, "hidden_layers": [4]}, lambda n: n, tmp_path / "s")
+    # the features' times are the signal's own grid (its time: in the parameter space)
+    assert list(result.metrics["output"]) == ["pulse", "peak_value"]

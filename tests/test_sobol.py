@@ -196,3 +196,40 @@ def test_sensitivity_plots_write_png_and_pdf(tmp_path):
         assert png.with_suffix(".pdf").read_bytes()[:4] == b"%PDF"
     with pytest.raises(ValueError, match=r"must end in \.png"):
         plot_sobol_bars(table, "sv_lv", tmp_path / "bars.svg")
+
+
+def test_sensitivity_sources_are_the_method_names_and_pce_indices_are_analytic():
+    """Each metamodel's rows carry its method name (a signal metamodel's too, not "nn");
+    a method with analytic_sobol gives its indices from its coefficients."""
+    from metacirc.applications.sensitivity import sensitivity_study
+    from metacirc.surrogates.registry import build_surrogate
+
+    space = parse_parameter_space({
+        "name": "toy",
+        "inputs": [{"name": f"x{k}", "unit": "1", "low": 0.0, "high": 1.0, "default": 0.5,
+                    "description": "an input"} for k in (1, 2)],
+        "outputs": [
+            {"name": "y", "unit": "1", "description": "linear"},
+            {"name": "s", "unit": "1", "description": "a signal", "size": 3},
+        ],
+    })  # fmt: skip
+    design = saltelli_design(space, 64, False, seed=1)
+    x = design[["x1", "x2"]].to_numpy()
+    simulations = pd.DataFrame({"sample_id": design["sample_id"], "status": "ok",
+                                "y": 2 * x[:, 0] + x[:, 1]})
+    for k in range(3):
+        simulations[f"s_{k}"] = (k + 1) * x[:, 0] + x[:, 1] ** 2
+    train = design.iloc[:120]
+    pce = build_surrogate("pce", space.sampled_inputs, ["y"]).fit(
+        train[["x1", "x2"]], simulations.iloc[:120][["y"]])
+    signal = build_surrogate("gp", space.sampled_inputs, ["s_0", "s_1", "s_2"]).fit(
+        train[["x1", "x2"]], simulations.iloc[:120][["s_0", "s_1", "s_2"]])
+    signal.method_name = "lstm"  # stands for the signal metamodel: only its name matters
+    settings = {"nn_base_samples": 64, "bootstrap_resamples": 10, "conf_level": 0.95}
+    result = sensitivity_study(space, design, simulations, False, {"pce": pce}, signal,
+                               settings, seed=2)  # fmt: skip
+    assert list(dict.fromkeys(result.table["source"])) == ["0d", "pce"]
+    assert list(dict.fromkeys(result.signal_table["source"])) == ["0d", "lstm"]
+    assert "signal_lstm" in result.seconds and "pce" in result.seconds
+    pce_st = result.table[result.table["source"] == "pce"].set_index("input")["ST"]
+    assert pce_st["x1"] == pytest.approx(0.8, abs=1e-6)  # var(2 x1) / var(2 x1 + x2) = 4/5

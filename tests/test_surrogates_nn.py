@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
 from metacirc.assessment.metrics import q2_score, signal_relative_l2
-from metacirc.surrogates import SurrogateInputError, build_surrogate, load_surrogate
+from metacirc.surrogates import (
+    ExtrapolationWarning,
+    SurrogateFileError,
+    SurrogateInputError,
+    build_surrogate,
+    load_surrogate,
+)
 from metacirc.surrogates.base import InputBound
 
 pytest.importorskip("tensorflow")
@@ -103,7 +111,7 @@ def test_mismatched_lengths_and_unknown_settings_are_rejected():
     nn = build_surrogate("nn", BOUNDS, ["y", "y_positive"], {**FAST, "max_steps": 10})
     with pytest.raises(SurrogateInputError, match="50 input rows but 49 output rows"):
         nn.fit(x, y.iloc[:49])
-    with pytest.raises(ValueError, match=r"unknown setting.*'hidden'.*allowed settings"):
+    with pytest.raises(ValueError, match=r"hidden: unknown setting of method .nn.; allowed"):
         build_surrogate("nn", BOUNDS, ["y"], {"hidden": [3]})
 
 
@@ -156,3 +164,49 @@ def test_an_output_constant_up_to_noise_is_its_mean_and_does_not_stop_the_others
     forward = nn.tensorflow_forward()(test_set[0].to_numpy()[:5]).numpy()
     np.testing.assert_allclose(forward[:, 2], y["ratio"].mean(), rtol=1e-6)
     assert q2_score(test_set[1]["y"].to_numpy(), predicted["y"].to_numpy()) > 0.9
+
+
+@pytest.mark.parametrize("method", ["nn", "lstm"])
+def test_the_same_fit_saves_the_same_bytes_and_timings_apart(method, tmp_path):
+    """Fitted twice in one process (Keras' layer counters and object ids move on), saved
+    files are byte-identical; the fit time is in timing.json alone."""
+    if method == "nn":
+        x, y = table(80, seed=2)
+        bounds, outputs, settings = BOUNDS, ["y", "y_positive"], {"hidden_layers": [8]}
+    else:
+        x, y, _ = pulses(80, seed=2)
+        bounds = [InputBound("arrival", 2, 6), InputBound("height", 1, 3),
+                  InputBound("width", 1, 2)]
+        outputs, settings = list(y.columns), {"steps": 10, "units": 4, "dense_head": 4}
+    settings = {**settings, "epochs": 3, "max_steps": 20}
+    for k in range(2):
+        surrogate = build_surrogate(method, bounds, outputs, settings, seed=5).fit(x, y)
+        surrogate.save(tmp_path / str(k))
+    names = sorted(p.name for p in (tmp_path / "0").iterdir())
+    assert "timing.json" in names
+    assert "fit_seconds" not in (tmp_path / "0" / "surrogate.json").read_text()
+    for name in names:
+        if name != "timing.json":
+            first, second = ((tmp_path / k / name).read_bytes() for k in ("0", "1"))
+            assert first == second, name
+    loaded = load_surrogate(tmp_path / "1")
+    assert loaded.fit_seconds == pytest.approx(surrogate.fit_seconds)
+    np.testing.assert_array_equal(loaded.predict(x), surrogate.predict(x))
+
+
+def test_a_truncated_network_file_is_an_error_naming_it(tmp_path):
+    x, y = table(60, seed=2)
+    nn = build_surrogate("nn", BOUNDS, ["y"], {"hidden_layers": [4], "epochs": 2}, seed=1)
+    nn.fit(x, y[["y"]]).save(tmp_path / "nn")
+    network = tmp_path / "nn" / "network.keras"
+    network.write_bytes(network.read_bytes()[:200])
+    with pytest.raises(SurrogateFileError, match=re.escape(str(network))):
+        load_surrogate(tmp_path / "nn")
+
+
+def test_nn_warns_when_it_extrapolates():
+    x, y = table(60, seed=2)
+    nn = build_surrogate("nn", BOUNDS, ["y"], {"hidden_layers": [4], "epochs": 2}, seed=1)
+    nn.fit(x, y[["y"]])
+    with pytest.warns(ExtrapolationWarning, match=r"x1 up to 100 % of its range below"):
+        nn.predict(x.iloc[:4].assign(x1=-3 * np.pi))

@@ -5,14 +5,17 @@ determinism, the GP's predictive std and ``max_train``, and rejected tables."""
 from __future__ import annotations
 
 import itertools
+import re
+import warnings
 
 import numpy as np
 import openturns as ot
 import pandas as pd
 import pytest
 from metacirc.assessment.metrics import q2_score
-from metacirc.surrogates.base import InputBound, SurrogateInputError, load_surrogate
-from metacirc.surrogates.registry import build_surrogate
+from metacirc.surrogates.base import ExtrapolationWarning, InputBound, SurrogateInputError
+from metacirc.surrogates.files import SurrogateFileError
+from metacirc.surrogates.registry import build_surrogate, load_surrogate
 from metacirc.surrogates.threads import limit_threads
 
 ISHIGAMI_INPUTS = [InputBound(f"x{i + 1}", -np.pi, np.pi) for i in range(3)]
@@ -215,13 +218,68 @@ def test_bad_tables_are_rejected_with_the_column_named(ishigami_data, method):
         surrogate.predict(x.drop(columns="x1"))
 
 
-@pytest.mark.parametrize(("setting", "value"), [("q_values", [0.0]), ("max_degree", 0),
-                                                ("lars_max_ratio", 1.0)])  # fmt: skip
-def test_pce_rejects_bad_settings_by_name(ishigami_data, setting, value):
+@pytest.mark.parametrize(("method", "setting", "value"), [
+    ("pce", "q_values", [0.0]), ("pce", "q_values", []), ("pce", "max_degree", 0),
+    ("pce", "max_degree", -1), ("pce", "lars_max_ratio", 1.0), ("gp", "noise_level", -1),
+    ("gp", "max_train", 1), ("gp", "restarts", "two"),
+])  # fmt: skip
+def test_bad_settings_are_rejected_by_name_before_fitting(method, setting, value):
+    message = re.escape(f"{setting}: {value!r} is not allowed; allowed: ")
+    with pytest.raises(ValueError, match=message):
+        build_surrogate(method, ISHIGAMI_INPUTS, ["y"], {setting: value})
+
+
+def test_pce_fits_a_constant_output_exactly_and_names_a_constant_input(ishigami_data):
+    train, outputs, test, _ = ishigami_data
+    x, y = train.iloc[:200], outputs.iloc[:200]
+    pce = build_surrogate("pce", ISHIGAMI_INPUTS, ["y", "flat"]).fit(x, y.assign(flat=3.5))
+    assert pce.info["outputs"]["flat"]["degree"] == 0
+    np.testing.assert_array_equal(pce.predict(test.iloc[:20])["flat"], 3.5)
+    with pytest.raises(SurrogateInputError, match=r"input\(s\) \['x2'\] take a single value"):
+        build_surrogate("pce", ISHIGAMI_INPUTS, ["y"]).fit(x.assign(x2=0.5), y)
+
+
+@pytest.mark.parametrize("method", ["pce", "gp"])
+def test_a_truncated_state_file_is_an_error_naming_it(ishigami_data, tmp_path, method):
     train, outputs, _, _ = ishigami_data
-    surrogate = build_surrogate("pce", ISHIGAMI_INPUTS, ["y"], {setting: value})
-    with pytest.raises(SurrogateInputError, match=setting):
-        surrogate.fit(train.iloc[:40], outputs.iloc[:40])
+    surrogate = build_surrogate(method, ISHIGAMI_INPUTS, ["y"]).fit(train.iloc[:60],
+                                                                    outputs.iloc[:60])
+    surrogate.save(tmp_path / method)
+    state = next(p for p in (tmp_path / method).iterdir()
+                 if p.name not in ("surrogate.json", "timing.json"))
+    state.write_bytes(state.read_bytes()[:40])
+    with pytest.raises(SurrogateFileError, match=re.escape(str(state))):
+        load_surrogate(tmp_path / method)
+    spec = tmp_path / method / "surrogate.json"
+    spec.write_text(spec.read_text()[:30])
+    with pytest.raises(SurrogateFileError, match=r"surrogate\.json"):
+        load_surrogate(tmp_path / method)
+
+
+def test_predicting_outside_the_bounds_warns_once_naming_the_input(ishigami_data):
+    train, outputs, test, _ = ishigami_data
+    pce = build_surrogate("pce", ISHIGAMI_INPUTS, ["y"]).fit(train.iloc[:100], outputs.iloc[:100])
+    outside = test.iloc[:10].assign(x2=np.where(np.arange(10) < 3, 2 * np.pi, test["x2"].iloc[:10]))
+    with pytest.warns(ExtrapolationWarning) as caught:
+        pce.predict(outside)
+    assert len(caught) == 1
+    assert "3 of 10 input row(s)" in str(caught[0].message)
+    assert "x2 up to 50 % of its range above its high bound 3.14159" in str(caught[0].message)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pce.predict(test.iloc[:10])  # inside: no warning
+
+
+@pytest.mark.parametrize(("method", "state"), [("pce", "pce.npz"),
+                                               ("gp", "gaussian_process.pkl")])  # fmt: skip
+def test_the_same_fit_saves_the_same_bytes(ishigami_data, tmp_path, method, state):
+    train, outputs, _, _ = ishigami_data
+    for k in range(2):
+        surrogate = build_surrogate(method, ISHIGAMI_INPUTS, ["y"], seed=3)
+        surrogate.fit(train.iloc[:100], outputs.iloc[:100]).save(tmp_path / str(k))
+    for name in ("surrogate.json", state):
+        assert (tmp_path / "0" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
+    assert "fit_seconds" in (tmp_path / "0" / "timing.json").read_text()
 
 
 def test_limit_threads_caps_openturns():

@@ -7,6 +7,7 @@ rule fit_surrogates:
     output:
         surrogates=directory("results/{model}/surrogates/{method}"),
         metrics="results/{model}/assessment/methods/{method}.csv",
+        timings="results/{model}/assessment/timings/{method}.csv",
     params:
         settings=settings_of(),
         sweep=surrogate_params,
@@ -27,6 +28,10 @@ rule fit_surrogates:
 rule assess_surrogates:
     input:
         metrics=method_metrics,
+        timings=lambda wildcards: [
+            f"results/{wildcards.model}/assessment/timings/{method}.csv"
+            for method in SWEPT_METHODS[wildcards.model]
+        ],
         test="results/{model}/split/test.parquet",
         sizes="results/{model}/split/training_sizes.json",
         space=space_file,
@@ -42,6 +47,7 @@ rule assess_surrogates:
             labels={"model": "{model}", "table": "metrics (CSV)"},
         ),
         latex="results/{model}/assessment/metrics.tex",
+        timings="results/{model}/assessment/timings.csv",
         worst="results/{model}/assessment/worst_samples.csv",
         figures=[
             report(

@@ -1,9 +1,16 @@
-"""Rule assess_surrogates: every method's metrics in one table, and the Q² and error figures."""
+"""Rule assess_surrogates: every method's metrics in one table, their timings in another, and
+the Q² and error figures (a method capped below every size shown as such)."""
 
 import json
 from pathlib import Path
 
-from metacirc.assessment.tables import combine_metrics, worst_samples, write_metrics_latex
+from metacirc.assessment.tables import (
+    cap_notes,
+    caption_with_caps,
+    combine_metrics,
+    worst_samples,
+    write_metrics_latex,
+)
 from metacirc.config import build_model, settings_from_dict
 from metacirc.io import read_table, write_table
 from metacirc.plots.metamodels import plot_metric_curves
@@ -16,14 +23,20 @@ space = build_model(settings_from_dict(snakemake.params.settings)).space
 metrics = combine_metrics([read_table(path) for path in snakemake.input.metrics])
 test = read_table(snakemake.input.test)
 full_size = json.loads(Path(snakemake.input.sizes).read_text())["training_sizes"][-1]
-caps = {}
-for folder in snakemake.input.surrogates:
-    sweep = json.loads((Path(folder) / "sweep.json").read_text())
-    if sweep["skipped_sizes"]:
-        caps[Path(folder).name] = max(sweep["fitted_sizes"])
+sweeps = {Path(folder).name: json.loads((Path(folder) / "sweep.json").read_text())
+          for folder in snakemake.input.surrogates}  # fmt: skip
+caps = {name: max(sweep["fitted_sizes"], default=0) for name, sweep in sweeps.items()
+        if sweep["skipped_sizes"]}  # fmt: skip
+notes = cap_notes(sweeps)
+for note in notes.values():
+    log.info("%s", note)
+unfitted = {name: notes[name] for name, sweep in sweeps.items() if not sweep["fitted_sizes"]}
 labels = {name: method.label or name for name, method in METHODS.items()}
 write_table(metrics, snakemake.output.metrics)
-write_metrics_latex(metrics, snakemake.output.latex, f"Metamodels of {model_key} on the test set")
+write_table(combine_metrics([read_table(path) for path in snakemake.input.timings]),
+            snakemake.output.timings)
+write_metrics_latex(metrics, snakemake.output.latex,
+                    caption_with_caps(f"Metamodels of {model_key} on the test set", notes))
 inputs = [p.name for p in space.sampled_inputs]
 write_table(worst_samples(metrics, test, inputs), snakemake.output.worst)
 best = metrics[metrics["n_train"] == full_size].groupby("method")["q2"].min()
@@ -32,4 +45,4 @@ for figure, metric, title in (
     (snakemake.output.figures[0], "q2", f"{model_key}: 1 − Q² on the test set"),
     (snakemake.output.figures[1], "max_error", f"{model_key}: maximum error on the test set"),
 ):
-    plot_metric_curves(metrics, metric, figure, title, labels, caps, full_size)
+    plot_metric_curves(metrics, metric, figure, title, labels, caps, full_size, unfitted)

@@ -21,10 +21,10 @@ def json_input(name):
 uq = json_input("uq")
 metamodel_rows, zero_d_rows = [], []
 for key, entry in params["entries"].items():
-    metrics = read_table(inputs[f"{key}_metrics"]) if entry["metrics"] else None
+    timings = read_table(inputs[f"{key}_timings"]) if entry["metrics"] else None
     sensitivity = json_input(f"{key}_sensitivity")
     inverse = json_input(f"{key}_inverse")
-    metamodel_rows.append(metamodel_costs(key, metrics, sensitivity, inverse,
+    metamodel_rows.append(metamodel_costs(key, timings, sensitivity, inverse,
                                           uq if uq and uq["model"] == key else None))
     # the shards' Snakemake benchmark files: wall seconds of one-thread jobs
     shards = glob.glob(f"benchmarks/rules/simulate_shard/{key}/*.tsv")

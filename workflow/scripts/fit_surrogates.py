@@ -1,4 +1,5 @@
-"""Rule fit_surrogates: one method's training-size sweep on one model, assessed on the test set."""
+"""Rule fit_surrogates: one method's training-size sweep on one model, assessed on the test set
+(metrics and, apart, the fit and predict times)."""
 
 from metacirc.rule_logging import log_to
 
@@ -29,8 +30,6 @@ result = run_sweep(
     threads=snakemake.threads,
     times_s=getattr(model, "sample_times_s", None),
 )
-write_json(
-    {"fitted_sizes": result.fitted_sizes, "skipped_sizes": result.skipped_sizes},
-    f"{snakemake.output.surrogates}/sweep.json",
-)
+write_json(result.summary(), f"{snakemake.output.surrogates}/sweep.json")
 write_table(result.metrics, snakemake.output.metrics)
+write_table(result.timings, snakemake.output.timings)

@@ -1,7 +1,8 @@
 """The cost tables, rebuilt from this study's measured times (the paper's Table t:cost and
 appendix Table t:cost_models), with the paper's figures beside ours.
 
-Measured: the fit time of every method at every training size (the sweep's metrics), the
+Measured: the fit time of every method at every training size (the sweep's timings
+table, ``assessment/timings.csv``), the
 seconds of each Sobol' source, of the batched inverse problems and of the UQ, and the
 0D model's own cost from the simulation shards' Snakemake ``benchmark:`` files (wall
 seconds of one-thread shards over the runs they made). Where a task was not run on the
@@ -47,12 +48,15 @@ def zero_d_run_seconds(shard_seconds: list[float], runs: int) -> float:
 
 def metamodel_costs(
     key: str,
-    metrics: pd.DataFrame | None,
+    timings: pd.DataFrame | None,
     sensitivity: dict[str, Any] | None,
     inverse: dict[str, Any] | None,
     uq: dict[str, Any] | None,
 ) -> pd.DataFrame:
-    """Rows ``model, task, method, seconds, detail, paper`` of one study entry."""
+    """Rows ``model, task, method, seconds, detail, paper`` of one study entry.
+
+    ``timings``: one row per (method, n_train) with ``fit_seconds``; a method that fitted
+    no size (capped below every size) has no row."""
     rows = []
 
     def add(task: str, method: str, seconds: float, detail: str) -> None:
@@ -60,8 +64,8 @@ def metamodel_costs(
         rows.append({"model": key, "task": task, "method": method,
                      "seconds": round(float(seconds), 3), "detail": detail, "paper": paper})
 
-    if metrics is not None:
-        fits = metrics.drop_duplicates(["method", "n_train"])
+    if timings is not None and not timings.empty:
+        fits = timings.drop_duplicates(["method", "n_train"])
         for method, rows_of in fits.groupby("method", sort=False):
             largest = rows_of.loc[rows_of["n_train"].idxmax()]
             add("metamodel building (full training set)", method, largest["fit_seconds"],

@@ -3,14 +3,17 @@ inverse), and the loop closed on the 0D model.
 
 Test-set samples stand for measured patients: their simulated outputs (every scalar
 output, or the whole signal for a signal model) are the targets; the inputs are estimated
-through the full-size NN (LSTM for a signal) by :func:`metacirc.analysis.inverse.solve_inverse`,
-all problems and starts in one batch. The errors are reported per parameter as % of its
-range, and the 0D model is re-run at every estimate: its output misfit to the targets says
+through the full-size differentiable metamodel (a network with ``tensorflow_forward``: NN,
+LSTM for a signal; a signal's outputs scaled as one) by
+:func:`metacirc.analysis.inverse.solve_inverse`, all problems and starts in one batch. The
+errors are reported per parameter as % of its range, and the 0D model is re-run at every
+estimate: its output misfit to the targets says
 whether the metamodel's answer holds on the real model.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,18 +57,32 @@ def inverse_check(
     cases: int,
     solver: dict[str, Any],
     seed: int,
+    estimated: Sequence[str] | None = None,
+    fixed: Mapping[str, float] | None = None,
 ) -> InverseCheck:
-    """Estimate the inputs of the first ``cases`` test samples from their outputs."""
+    """Estimate the inputs of the first ``cases`` test samples from their outputs.
+
+    ``estimated`` names the inputs estimated (default all of the surrogate's); the others
+    are held at their ``fixed`` value (in the input's unit) where given, else at each test
+    sample's own value. The error table lists the estimated inputs only.
+    """
     names = surrogate.input_names
     outputs = surrogate.output_names
     chosen = test.iloc[: min(cases, len(test))].reset_index(drop=True)
     targets = chosen[outputs].to_numpy()
-    scale = _output_scale(train[outputs].to_numpy(), signal=len(outputs) > 50)
+    scale = _output_scale(train[outputs].to_numpy(), signal=surrogate.signal)
+    reference = chosen[names].to_numpy()
+    estimated = names if estimated is None else [n for n in names if n in {*estimated}]
+    mask = held = None
+    if estimated != names:
+        mask = np.array([n in estimated for n in names])
+        held = reference.copy()
+        for name, value in (fixed or {}).items():
+            held[:, names.index(name)] = value
     result = solve_inverse(
         surrogate.tensorflow_forward(), targets, surrogate.lower, surrogate.upper, scale,
-        seed=seed, **solver,
+        seed=seed, estimate=mask, fixed_values=held, **solver,
     )  # fmt: skip
-    reference = chosen[names].to_numpy()
     errors = errors_percent_of_range(result.estimates, reference, surrogate.lower,
                                      surrogate.upper)
     spread = result.spread()
@@ -76,8 +93,11 @@ def inverse_check(
         estimates[f"{name}_reference"] = reference[:, k]
         estimates[f"{name}_error_percent"] = errors[:, k]
         estimates[f"{name}_spread"] = spread[:, k]
-    resimulated = resimulate(model, result.estimates, names, chosen, outputs)
-    return InverseCheck(estimates, error_table(errors, names), resimulated, result, reference)
+    resimulated = resimulate(model, result.estimates, names, chosen, outputs,
+                             signal=surrogate.signal)
+    columns = [names.index(n) for n in estimated]
+    table = error_table(errors[:, columns], estimated)
+    return InverseCheck(estimates, table, resimulated, result, reference)
 
 
 def _output_scale(train_outputs: np.ndarray, signal: bool) -> np.ndarray:
@@ -91,16 +111,17 @@ def _output_scale(train_outputs: np.ndarray, signal: bool) -> np.ndarray:
 
 def resimulate(
     model: Model, estimates: np.ndarray, names: list[str], targets: pd.DataFrame,
-    outputs: list[str],
+    outputs: list[str], signal: bool = False,
 ) -> pd.DataFrame:
     """Run the 0D model at every estimate; the relative misfit of each output to its target
-    (for a signal, the relative L2 misfit of the whole signal) and the run's status."""
+    (for a signal, ``outputs`` being its columns: the relative L2 misfit of the whole
+    signal) and the run's status."""
     simulated = model.simulate(pd.DataFrame(estimates, columns=names))
     table = pd.DataFrame({"sample_id": targets["sample_id"].to_numpy(),
                           "status": simulated["status"].to_numpy()})
     observed = targets[outputs].to_numpy()
     values = simulated[outputs].to_numpy()
-    if len(outputs) > 50:
+    if signal:
         norm = np.linalg.norm(observed, axis=1)
         table["signal_rel_l2_misfit"] = np.linalg.norm(values - observed, axis=1) / norm
     else:

@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from metacirc.surrogates.base import Surrogate, load_surrogate
+from metacirc.surrogates.base import Surrogate
+from metacirc.surrogates.registry import load_surrogate
 
 
 def largest_fit(folder: str | Path) -> Path:

@@ -3,12 +3,14 @@
 - ``0d``: straight from the Saltelli design the study simulated (``design.parquet`` keeps
   SALib's row order); a failed run drops its whole base-sample block, and the number of
   blocks lost is reported;
-- ``nn``: on the full-size NN with a much larger Saltelli design (``(d+2)N`` predictions,
-  seconds);
-- ``pce``: analytically from the full-size PCE's coefficients.
+- a sampled metamodel (``nn``): on the full-size metamodel with a much larger Saltelli
+  design (``(d+2)N`` predictions, seconds);
+- a metamodel with analytic indices (``analytic_sobol`` in its registry entry: ``pce``):
+  from the full-size expansion's coefficients.
 
-For a model with a signal (Model 3), the indices of every time sample too: ``0d`` from the
-simulated signals and ``nn`` from the signal metamodel (LSTM, else the dense signal NN).
+Each metamodel's rows are labelled with its method name. For a model with a signal
+(Model 3), the indices of every time sample too: ``0d`` from the simulated signals and
+the signal metamodel's (``lstm``, else ``nn_signal``), labelled with its name.
 The 0D indices are those of the model over the whole input box (every converged run);
 the metamodels were trained on the study's training pool (``filter.train_on``), so where
 that pool is the physiological subset, the metamodels extrapolate to the rest of the box.
@@ -27,6 +29,7 @@ import pandas as pd
 from metacirc.analysis.sobol import sobol_from_design, sobol_from_pce, sobol_indices
 from metacirc.parameters import ParameterSpace
 from metacirc.surrogates.base import Surrogate
+from metacirc.surrogates.registry import METHODS
 
 log = logging.getLogger(__name__)
 
@@ -59,8 +62,10 @@ def sensitivity_study(
     seed: int,
 ) -> SensitivityResult:
     """Indices of every scalar output from the 0D design and from ``surrogates``
-    (``{"nn": ..., "pce": ...}``, either may be missing); ``settings`` holds
-    ``nn_base_samples``, ``bootstrap_resamples`` and ``conf_level``."""
+    (method name -> its full-size metamodel, e.g. ``{"nn": ..., "pce": ...}``; analytic
+    for a method with ``analytic_sobol``, else from a Saltelli design of
+    ``nn_base_samples``); ``settings`` holds ``nn_base_samples``,
+    ``bootstrap_resamples`` and ``conf_level``. Sources are the method names."""
     problem = space.salib_problem()
     names = problem["names"]
     scalars = [o.name for o in space.scalar_outputs]
@@ -76,21 +81,17 @@ def sensitivity_study(
     seconds["0d"] = time.perf_counter() - start
     log.info("0d: %d of %d base-sample blocks kept", blocks["blocks_kept"], blocks["blocks_total"])
     tables = [zero_d.assign(source="0d")]
-    if "nn" in surrogates:
+    for method, surrogate in surrogates.items():
         start = time.perf_counter()
-        nn = sobol_indices(
-            _predictor(surrogates["nn"], names), problem, settings["nn_base_samples"], seed,
-            output_names=scalars, **bootstrap,
-        )  # fmt: skip
-        seconds["nn"] = time.perf_counter() - start
-        tables.append(nn.assign(source="nn"))
-    if "pce" in surrogates:
-        start = time.perf_counter()
-        pce = surrogates["pce"]
-        tables.append(
-            sobol_from_pce(pce.chaos_results, pce.output_names, names).assign(source="pce")
-        )
-        seconds["pce"] = time.perf_counter() - start
+        if METHODS[method].analytic_sobol:
+            indices = sobol_from_pce(surrogate.chaos_results, surrogate.output_names, names)
+        else:
+            indices = sobol_indices(
+                _predictor(surrogate, names), problem, settings["nn_base_samples"], seed,
+                output_names=scalars, **bootstrap,
+            )  # fmt: skip
+        seconds[method] = time.perf_counter() - start
+        tables.append(indices.assign(source=method))
     table = pd.concat(tables, ignore_index=True)
     table = table[["source", *[c for c in table.columns if c != "source"]]]
     signal_table = None
@@ -109,8 +110,8 @@ def sensitivity_study(
                 _predictor(signal_surrogate, names), problem,
                 min(settings["nn_base_samples"], 4096), seed, output_names=columns, **bootstrap,
             )  # fmt: skip
-            parts.append(signal_nn.assign(source="nn"))
-            seconds["signal_nn"] = time.perf_counter() - start
+            parts.append(signal_nn.assign(source=signal_surrogate.method_name))
+            seconds[f"signal_{signal_surrogate.method_name}"] = time.perf_counter() - start
         signal_table = pd.concat(parts, ignore_index=True)
         signal_table = signal_table[["source", *[c for c in signal_table if c != "source"]]]
     log.info("seconds per source: %s", seconds)

@@ -3,11 +3,18 @@
 For every nested training size ``n`` (the first ``n`` rows of ``train.parquet``, which is
 stored in nested order), fit the method from its own seed, save it under
 ``<surrogates>/<n>/``, predict the whole test set, and record the metrics of every output
-(:mod:`metacirc.assessment.metrics`) with the fit and predict times. Sizes are
-independent: the surrogate of size ``n`` depends on the first ``n`` training rows, the
-method's settings and its seed alone, never on the other sizes of the sweep. A method
-with ``max_train`` stops there (the exact GP costs O(n³)); the sizes it skipped are
-listed in the result so that figures and tables can show the cap.
+(:mod:`metacirc.assessment.metrics`); the fit and predict times go to a table of their
+own (timings vary between identical runs, the metrics do not). Sizes are independent:
+the surrogate of size ``n`` depends on the first ``n`` training rows, the method's
+settings and its seed alone, never on the other sizes of the sweep. A method with
+``max_train`` stops there (the exact GP costs O(n³)); the sizes it skipped are listed in
+the result so that figures and tables can show the cap, and a cap below every size
+fits nothing and says so (an empty metrics table, every size skipped).
+
+What a method predicts comes from its registry entry (``targets``) and the model's
+outputs: a signal method predicts the columns of the model's signal (an output of size
+> 1), whose scalar features (the output's own ``features``) are assessed as the scalar
+outputs they stand for.
 """
 
 from __future__ import annotations
@@ -23,32 +30,27 @@ import numpy as np
 import pandas as pd
 
 from metacirc.assessment.features import signal_features
-from metacirc.assessment.metrics import metrics_table, signal_relative_l2
+from metacirc.assessment.metrics import METRIC_COLUMNS, metrics_table, signal_relative_l2
 from metacirc.io import write_table
 from metacirc.parameters import ParameterSpace
 from metacirc.surrogates.registry import METHODS, build_surrogate, method_settings
 
 log = logging.getLogger(__name__)
 
-#: Scalar outputs a signal's features stand for: signal output -> feature -> output name.
-SIGNAL_FEATURES: dict[str, dict[str, str]] = {
-    "concentration": {
-        "peak_time": "peak_time",
-        "peak": "peak_concentration",
-        "area": "area_under_curve",
-    }
-}
-
-#: The input whose low and high values make a signal's healthy and diseased examples.
-SIGNAL_SEVERITY: dict[str, str] = {"concentration": "stenosis_area_reduction"}
+#: The columns of a sweep's metrics table.
+SWEEP_COLUMNS = ["method", "n_train", "output", *METRIC_COLUMNS, "signal_rel_l2"]
+#: The columns of a sweep's timings table (seconds of the fit and of the test prediction).
+TIMING_COLUMNS = ["method", "n_train", "fit_seconds", "predict_seconds"]
 
 
 @dataclass
 class SweepTargets:
-    """What a method predicts on a model: the output columns, and the signal if any."""
+    """What a method predicts on a model: the output columns, and the signal if any
+    (its name, and feature -> scalar output its features stand for)."""
 
     columns: list[str]
     signal: str | None = None
+    features: dict[str, str] = field(default_factory=dict)
 
 
 def sweep_targets(space: ParameterSpace, method: str) -> SweepTargets | None:
@@ -58,22 +60,31 @@ def sweep_targets(space: ParameterSpace, method: str) -> SweepTargets | None:
         signals = [o for o in space.outputs if o.size > 1]
         if not signals:
             return None
-        return SweepTargets(signals[0].columns, signals[0].name)
-    return SweepTargets([o.name for o in space.scalar_outputs])
-
-
-def methods_for(space: ParameterSpace, methods: list[str]) -> list[str]:
-    """The methods of ``methods`` that apply to the model of ``space``."""
-    return [m for m in methods if sweep_targets(space, m) is not None]
+        return SweepTargets(signals[0].columns, signals[0].name, dict(signals[0].features))
+    scalars = [o.name for o in space.scalar_outputs]
+    return SweepTargets(scalars) if scalars else None
 
 
 @dataclass
 class SweepResult:
-    """Metrics of every (size, output), the sizes fitted and those the cap skipped."""
+    """Metrics of every (size, output), the timings of every size, the sizes fitted and
+    those the cap skipped (``max_train``, ``None`` without a cap)."""
 
     metrics: pd.DataFrame
     fitted_sizes: list[int]
     skipped_sizes: list[int] = field(default_factory=list)
+    timings: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=TIMING_COLUMNS))
+    max_train: int | None = None
+
+    @property
+    def capped(self) -> bool:
+        """Whether the cap skipped some size (every size, where none was fitted)."""
+        return bool(self.skipped_sizes)
+
+    def summary(self) -> dict[str, Any]:
+        """What ``sweep.json`` records: the sizes fitted and skipped, and the cap."""
+        return {"fitted_sizes": self.fitted_sizes, "skipped_sizes": self.skipped_sizes,
+                "max_train": self.max_train}
 
 
 def run_sweep(
@@ -91,18 +102,24 @@ def run_sweep(
     """Fit ``method`` at every size of ``sizes`` and assess it on ``test``.
 
     ``seed_of_size(n)`` gives the seed of the fit at size ``n``. ``times_s`` are the
-    sample times of the signal (for its scalar features), when the method predicts one.
+    sample times of the signal (for its scalar features), when the method predicts one;
+    ``None``: the signal's own time grid in ``space`` (if it declares one).
     """
     targets = sweep_targets(space, method)
     if targets is None:
         raise ValueError(f"method {method!r} does not apply to model {space.name!r}")
+    if targets.signal is not None and times_s is None:
+        times_s = space.signal_times(targets.signal)
     settings = method_settings(method, overrides)
     cap = settings.get("max_train")
     inputs = list(space.sampled_inputs)
     names = [p.name for p in inputs]
     directory = Path(directory)
     frames = []
+    timings = []
     fitted: list[int] = []
+    if settings.get("sizes") == "largest" and sizes:  # e.g. nn_ensemble: the full size only
+        sizes = [max(sizes)]
     skipped = [n for n in sizes if cap is not None and n > cap]
     for n in sizes:
         if n in skipped:
@@ -118,9 +135,9 @@ def run_sweep(
         table = _assess(space, test, predicted, targets, times_s)
         table.insert(0, "n_train", n)
         table.insert(0, "method", method)
-        table["fit_seconds"] = surrogate.fit_seconds
-        table["predict_seconds"] = surrogate.predict_seconds
-        frames.append(table)
+        frames.append(table.reindex(columns=SWEEP_COLUMNS))
+        timings.append({"method": method, "n_train": n, "fit_seconds": surrogate.fit_seconds,
+                        "predict_seconds": surrogate.predict_seconds})
         fitted.append(n)
         write_table(
             pd.concat([test[["sample_id"]].reset_index(drop=True),
@@ -133,9 +150,15 @@ def run_sweep(
             method, n, surrogate.fit_seconds, surrogate.predict_seconds, worst,
             surrogate.info, time.perf_counter() - start,
         )  # fmt: skip
-    if skipped:
+    if skipped and not fitted:
+        log.warning("%s: no training size fitted: every size %s exceeds its max_train = %s",
+                    method, skipped, cap)
+    elif skipped:
         log.info("%s: sizes %s skipped (max_train %s)", method, skipped, cap)
-    return SweepResult(pd.concat(frames, ignore_index=True), fitted, skipped)
+    metrics = (pd.concat(frames, ignore_index=True) if frames
+               else pd.DataFrame(columns=SWEEP_COLUMNS))
+    return SweepResult(metrics, fitted, skipped, pd.DataFrame(timings, columns=TIMING_COLUMNS),
+                       None if cap is None else int(cap))
 
 
 def _assess(
@@ -162,7 +185,7 @@ def _assess(
         }
     ]
     table = pd.DataFrame(rows)
-    features = SIGNAL_FEATURES.get(targets.signal, {})
+    features = targets.features
     scalar_names = {o.name for o in space.scalar_outputs}
     if features and times_s is not None:
         derived = signal_features(times_s, predicted.to_numpy())

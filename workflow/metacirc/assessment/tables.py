@@ -1,13 +1,18 @@
-"""The assessment tables: all methods' metrics in one CSV and LaTeX table, and the inputs
-of each output's worst test sample."""
+"""The assessment tables: all methods' metrics in one CSV and LaTeX table, their timings
+in another, the inputs of each output's worst test sample, and what each method's cap
+(``max_train``) left out."""
 
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import pandas as pd
 
 from metacirc.io import write_latex
+
+#: The columns of the combined timings table (seconds; they vary between identical runs).
+TIMING_COLUMNS = ["method", "n_train", "fit_seconds", "predict_seconds"]
 
 LATEX_COLUMNS = {
     "method": "method",
@@ -18,12 +23,13 @@ LATEX_COLUMNS = {
     "max_rel_error": "max rel. err.",
     "max_range_error": "max err./range",
     "signal_rel_l2": "signal rel. $L_2$",
-    "fit_seconds": "fit (s)",
 }
 
 
 def combine_metrics(tables: list[pd.DataFrame]) -> pd.DataFrame:
-    """The metrics of every method, ordered by method (as given), size and output."""
+    """The metrics (or timings) of every method, ordered by method (as given), size and
+    output; a method that fitted no size adds no row."""
+    tables = [t for t in tables if not t.empty] or tables[:1]
     combined = pd.concat(tables, ignore_index=True)
     order = {m: k for k, m in enumerate(dict.fromkeys(combined["method"]))}
     key = combined["method"].map(order)
@@ -55,3 +61,32 @@ def worst_samples(metrics: pd.DataFrame, test: pd.DataFrame, inputs: list[str]) 
     rows = rows.astype({"worst_sample_id": "int64"})
     samples = test.set_index("sample_id")[inputs]
     return rows.join(samples, on="worst_sample_id").reset_index(drop=True)
+
+
+def cap_notes(sweeps: dict[str, dict[str, Any]]) -> dict[str, str]:
+    """Method -> what its cap left out, for every method whose sweep skipped a size.
+
+    ``sweeps``: method -> its ``sweep.json`` (``fitted_sizes``, ``skipped_sizes``,
+    ``max_train``)."""
+    notes = {}
+    for method, sweep in sweeps.items():
+        skipped = list(sweep.get("skipped_sizes") or [])
+        if not skipped:
+            continue
+        cap = sweep.get("max_train")
+        fitted = list(sweep.get("fitted_sizes") or [])
+        sizes = ", ".join(str(n) for n in skipped)
+        if fitted:
+            notes[method] = (f"{method}: capped at max_train = {cap}, fitted up to "
+                             f"n = {max(fitted)}, not at n = {sizes}")
+        else:
+            notes[method] = (f"{method}: capped, no size fitted: max_train = {cap} is below "
+                             f"every training size ({sizes})")
+    return notes
+
+
+def caption_with_caps(caption: str, notes: dict[str, str]) -> str:
+    """``caption`` followed by the methods' cap notes (unchanged without any)."""
+    if not notes:
+        return caption
+    return caption + ". " + "; ".join(notes.values()).replace("_", "\\_")

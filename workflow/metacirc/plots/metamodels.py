@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import seaborn as sns
+from matplotlib.lines import Line2D
 
 from metacirc.plots.figures import save_png_and_pdf
 
@@ -36,18 +37,22 @@ def plot_metric_curves(
     labels: dict[str, str],
     caps: dict[str, int],
     full_size: int,
+    unfitted: dict[str, str] | None = None,
 ) -> None:
     """A panel per output, a line per method: ``metric`` against the training size.
 
     ``metric`` is ``"q2"`` (plotted as 1 − Q², log scale, so that 0.99 and 0.9999 are
     told apart) or ``"max_error"`` (the maximum relative error, or the maximum error over
     the output's range for outputs that cross zero). ``caps`` marks where a method's
-    sweep stopped (``max_train``) below ``full_size``.
+    sweep stopped (``max_train``) below ``full_size``; ``unfitted`` (method -> note) lists
+    the methods whose cap is below every size, shown in the legend as capped.
     """
     sns.set_theme(style="whitegrid", context="notebook")
     scalars = metrics[metrics["signal_rel_l2"].isna()]
     outputs = list(dict.fromkeys(scalars["output"]))
-    methods = list(dict.fromkeys(metrics["method"]))
+    unfitted = {m: note for m, note in (unfitted or {}).items()
+                if m not in set(metrics["method"])}  # fmt: skip
+    methods = list(dict.fromkeys([*metrics["method"], *unfitted]))
     palette = dict(zip(methods, sns.color_palette("colorblind", len(methods)), strict=True))
     fig, axes = _panels(len(outputs))
     for ax, output in zip(axes, outputs, strict=False):
@@ -83,6 +88,9 @@ def plot_metric_curves(
     axes[0].set_ylabel("1 − Q²" if metric == "q2" else "max error (%)")
     handles, names = next((ax.get_legend_handles_labels() for ax in axes
                            if ax.get_legend_handles_labels()[0]), ([], []))
+    for method, note in unfitted.items():  # capped below every size: no curve, say so
+        handles = [*handles, Line2D([], [], color=palette[method], ls=":", lw=1.4)]
+        names = [*names, f"{labels.get(method, method)}: capped, no size fitted ({note})"]
     fig.legend(handles, names, loc="outside lower center", ncols=min(len(methods), 4),
                fontsize=9, frameon=False)
     fig.suptitle(title + " — x: training samples", fontsize=11)
@@ -97,9 +105,12 @@ def plot_signal_examples(
     labels: dict[str, str],
     target: str | os.PathLike[str],
     unit: str,
+    signal: str = "concentration",
+    time_label: str = "time (s)",
 ) -> None:
     """Test signals against their predictions, one panel per case (e.g. healthy and
-    diseased): ``cases`` maps a title to a row position of ``observed``."""
+    diseased): ``cases`` maps a title to a row position of ``observed``. ``signal`` and
+    ``unit`` label the y axis, ``time_label`` the x axis."""
     sns.set_theme(style="whitegrid", context="notebook")
     fig, axes = plt.subplots(1, len(cases), figsize=(6 * len(cases), 3.8), squeeze=False,
                              constrained_layout=True)
@@ -110,8 +121,8 @@ def plot_signal_examples(
             ax.plot(times_s, table.iloc[row].to_numpy(), lw=1.4, ls="--", color=colour,
                     label=labels.get(method, method))
         ax.set_title(title, fontsize=10)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel(f"concentration ({unit})")
+        ax.set_xlabel(time_label)
+        ax.set_ylabel(f"{signal.replace('_', ' ')} ({unit})")
     axes.flat[0].legend(fontsize=9)
     save_png_and_pdf(fig, target)
 

@@ -4,12 +4,15 @@ Each method lives in its own module and registers itself in :mod:`.registry`; ca
 build one with :func:`build_surrogate` and read one back with :func:`load_surrogate`.
 """
 
-from metacirc.surrogates.base import Surrogate, SurrogateInputError, load_surrogate
-from metacirc.surrogates.registry import METHODS, build_surrogate, method_names
+from metacirc.surrogates.base import ExtrapolationWarning, Surrogate, SurrogateInputError
+from metacirc.surrogates.files import SurrogateFileError
+from metacirc.surrogates.registry import METHODS, build_surrogate, load_surrogate, method_names
 
 __all__ = [
     "METHODS",
+    "ExtrapolationWarning",
     "Surrogate",
+    "SurrogateFileError",
     "SurrogateInputError",
     "build_surrogate",
     "load_surrogate",

@@ -1,16 +1,25 @@
 """The interface every metamodel shares: fit, predict (with a standard deviation where the
-method has one), save, load, and the time each took.
+method has one), save, and the time each took (:func:`~metacirc.surrogates.registry.load_surrogate`
+reads a saved one back).
 
 A surrogate is built from its model's inputs (names and bounds, physical units) and output
 columns. Callers pass and receive physical units in ``pandas`` tables: scaling, transforms
-and column order live inside. Bad tables (a missing or unknown column, a NaN, a row count
-that differs between inputs and outputs) are rejected with the column named.
+and column order live inside. Every method sees its inputs through the one
+:class:`~metacirc.surrogates.scaling.InputScaler` (bounds to [-1, 1]). Bad tables (a
+missing or unknown column, a NaN, a row count that differs between inputs and outputs)
+are rejected with the column named; inputs outside the bounds are predicted (the method
+extrapolates) with an :class:`ExtrapolationWarning` naming them and how far out they are.
+
+Saved files are byte-identical for identical fits: the spec (``surrogate.json``) and the
+method's state hold no time or date; the fit time is in a file of its own
+(``timing.json``).
 """
 
 from __future__ import annotations
 
 import json
 import time
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -21,12 +30,21 @@ import numpy as np
 import pandas as pd
 
 from metacirc.io import atomic_path
+from metacirc.surrogates.scaling import InputScaler
 
 SPEC_FILE = "surrogate.json"
+#: the fit time of a saved surrogate (apart from the spec, which stays byte-identical)
+TIMING_FILE = "timing.json"
+#: inputs within this share of their range outside the bounds count as inside (rounding)
+BOUNDS_TOLERANCE = 1e-9
 
 
 class SurrogateInputError(ValueError):
     """A table handed to a surrogate does not fit it (columns, NaNs, lengths)."""
+
+
+class ExtrapolationWarning(UserWarning):
+    """Inputs handed to a surrogate lie outside its training bounds."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +69,8 @@ class Surrogate(ABC):
     ``output_names``; this class checks tables, converts them and times the calls.
     ``settings`` are the method's own settings (already merged with its defaults);
     ``seed`` makes fitting deterministic; ``threads`` caps the threads the method uses.
+    ``signal``: the outputs are the samples of one signal (an output of size > 1), which
+    a method may scale together.
     """
 
     method: ClassVar[str]
@@ -64,8 +84,11 @@ class Surrogate(ABC):
         settings: Mapping[str, Any] | None = None,
         seed: int = 0,
         threads: int = 1,
+        *,
+        signal: bool = False,
     ) -> None:
         self.inputs = as_bounds(inputs)
+        self.signal = bool(signal)
         self.output_names = [str(o) for o in outputs]
         if not self.inputs:
             raise SurrogateInputError(f"{self.method}: a surrogate needs at least one input")
@@ -80,6 +103,8 @@ class Surrogate(ABC):
         self.predict_seconds = float("nan")
         self.info: dict[str, Any] = {}  # what the fit chose (epochs, degree, kernel, ...)
         self.method_name = self.method  # the registered name (a preset such as nn_paper)
+        #: the one input scaling of every method: bounds to [-1, 1]
+        self.input_scaler = InputScaler(self.lower, self.upper)
 
     # ------------------------------------------------------------------ public interface
     @property
@@ -112,8 +137,13 @@ class Surrogate(ABC):
         return self
 
     def predict(self, X: pd.DataFrame) -> pd.DataFrame:
-        """Predicted outputs (physical units), a table with the index of ``X``."""
+        """Predicted outputs (physical units), a table with the index of ``X``.
+
+        Rows outside the training bounds are predicted too, with one
+        :class:`ExtrapolationWarning` per call naming the inputs and how far out they lie.
+        """
         x = self._ready_input(X)
+        self._warn_outside_bounds(x)
         start = time.perf_counter()
         y = np.asarray(self._predict(x), dtype=float).reshape(len(x), len(self.output_names))
         self.predict_seconds = time.perf_counter() - start
@@ -134,14 +164,16 @@ class Surrogate(ABC):
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         self._save_state(directory)
+        with atomic_path(directory / TIMING_FILE) as tmp:
+            tmp.write_text(json.dumps({"fit_seconds": self.fit_seconds}, indent=2))
         spec = {
             "method": self.method_name,
             "inputs": [[p.name, p.low, p.high] for p in self.inputs],
             "outputs": self.output_names,
+            "signal": self.signal,
             "settings": self.settings,
             "seed": self.seed,
             "n_train": self.n_train,
-            "fit_seconds": self.fit_seconds,
             "info": self.info,
         }
         with atomic_path(directory / SPEC_FILE) as tmp:
@@ -175,6 +207,32 @@ class Surrogate(ABC):
 
     def _input_array(self, X: pd.DataFrame) -> np.ndarray:
         return self._table_array(X, self.input_names, "input")
+
+    def _warn_outside_bounds(self, x: np.ndarray) -> None:
+        """One :class:`ExtrapolationWarning` for the rows of ``x`` outside the bounds."""
+        width = self.upper - self.lower
+        below = (self.lower - x) / width
+        above = (x - self.upper) / width
+        outside = (below > BOUNDS_TOLERANCE) | (above > BOUNDS_TOLERANCE)
+        if not outside.any():
+            return
+        parts = []
+        for k, bound in enumerate(self.inputs):
+            low_rows = int((below[:, k] > BOUNDS_TOLERANCE).sum())
+            high_rows = int((above[:, k] > BOUNDS_TOLERANCE).sum())
+            if low_rows:
+                parts.append(f"{bound.name} up to {100 * below[:, k].max():.3g} % of its range "
+                             f"below its low bound {bound.low:g} ({low_rows} row(s))")
+            if high_rows:
+                parts.append(f"{bound.name} up to {100 * above[:, k].max():.3g} % of its range "
+                             f"above its high bound {bound.high:g} ({high_rows} row(s))")
+        warnings.warn(
+            f"{self.method_name}: {int(outside.any(axis=1).sum())} of {len(x)} input row(s) "
+            f"lie outside the training bounds, where the metamodel extrapolates: "
+            + "; ".join(parts),
+            ExtrapolationWarning,
+            stacklevel=3,
+        )
 
     def _table_array(self, table: pd.DataFrame, names: list[str], kind: str) -> np.ndarray:
         if not isinstance(table, pd.DataFrame):
@@ -215,24 +273,3 @@ def _json_default(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
     raise TypeError(f"cannot store {type(value).__name__} in a surrogate spec")
-
-
-def load_surrogate(directory: str | Path, threads: int = 1) -> Surrogate:
-    """Read a surrogate written by :meth:`Surrogate.save`; it predicts as before saving."""
-    from metacirc.surrogates.registry import surrogate_class
-
-    directory = Path(directory)
-    spec_path = directory / SPEC_FILE
-    if not spec_path.is_file():
-        raise FileNotFoundError(f"{directory}: no saved surrogate ({SPEC_FILE} missing)")
-    spec = json.loads(spec_path.read_text())
-    cls = surrogate_class(spec["method"])
-    inputs = [InputBound(name, low, high) for name, low, high in spec["inputs"]]
-    surrogate = cls(inputs, spec["outputs"], spec["settings"], spec["seed"], threads)
-    surrogate.method_name = spec["method"]
-    surrogate._load_state(directory)
-    surrogate.n_train = int(spec["n_train"])
-    surrogate.fit_seconds = float(spec["fit_seconds"])
-    surrogate.info = dict(spec.get("info", {}))
-    surrogate.fitted = True
-    return surrogate

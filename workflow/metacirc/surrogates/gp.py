@@ -1,7 +1,8 @@
 """Gaussian-process surrogate (scikit-learn): one exact GP shared by all outputs of a model.
 
 Kernel: ``ConstantKernel * RBF`` with one length scale per input (anisotropic) plus a
-``WhiteKernel`` nugget, on inputs scaled to [0, 1] by their bounds and outputs standardised
+``WhiteKernel`` nugget, on inputs scaled to [-1, 1] by their bounds (the scaling every
+method shares; length scales start at 2, the width of that box) and outputs standardised
 (z-score, each column by its own mean and standard deviation on the training set). The
 kernel hyperparameters maximise the log-marginal likelihood summed over the outputs, from
 the initial values and ``restarts`` more starts drawn from the seed. One kernel for every
@@ -33,13 +34,16 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
 from metacirc.io import atomic_path
 from metacirc.surrogates.base import Surrogate, SurrogateInputError
+from metacirc.surrogates.files import reading
 from metacirc.surrogates.threads import limit_threads
 
 STATE_FILE = "gaussian_process.pkl"
 
-#: hyperparameter bounds on the scaled problem (inputs in [0, 1], outputs of unit variance)
+#: hyperparameter bounds on the scaled problem (inputs in [-1, 1], outputs of unit variance)
 CONSTANT_BOUNDS = (1e-3, 1e3)
-LENGTH_SCALE_BOUNDS = (1e-2, 1e3)
+LENGTH_SCALE_BOUNDS = (2e-2, 2e3)
+#: initial length scale of every input: the width of the scaled input box
+LENGTH_SCALE_START = 2.0
 NOISE_BOUNDS = (1e-10, 1e-1)
 
 
@@ -75,7 +79,7 @@ class GaussianProcessSurrogate(Surrogate):
         self._y_scale = np.where(scale > 0.0, scale, 1.0)
         d = len(self.inputs)
         kernel = ConstantKernel(1.0, CONSTANT_BOUNDS) * RBF(
-            length_scale=np.ones(d), length_scale_bounds=LENGTH_SCALE_BOUNDS
+            length_scale=np.full(d, LENGTH_SCALE_START), length_scale_bounds=LENGTH_SCALE_BOUNDS
         ) + WhiteKernel(noise_level, NOISE_BOUNDS)
         self.regressor = GaussianProcessRegressor(
             kernel,
@@ -109,15 +113,15 @@ class GaussianProcessSurrogate(Surrogate):
             pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
 
     def _load_state(self, directory: Path) -> None:
-        with open(directory / STATE_FILE, "rb") as handle:
+        with reading(directory / STATE_FILE), open(directory / STATE_FILE, "rb") as handle:
             state = pickle.load(handle)  # our own file, written by _save_state
-        self.regressor = state["regressor"]
-        self._y_mean = state["y_mean"]
-        self._y_scale = state["y_scale"]
+            self.regressor = state["regressor"]
+            self._y_mean = state["y_mean"]
+            self._y_scale = state["y_scale"]
 
     def _scaled(self, x: np.ndarray) -> np.ndarray:
-        """Inputs mapped from their bounds to [0, 1]."""
-        return (x - self.lower) / (self.upper - self.lower)
+        """Inputs mapped from their bounds to [-1, 1] (the shared input scaler)."""
+        return self.input_scaler.transform(x)
 
     def _ready_regressor(self) -> GaussianProcessRegressor:
         if self.regressor is None:

@@ -3,8 +3,9 @@
 The model inputs, scaled to [-1, 1], are embedded by a dense layer and repeated over
 ``steps`` time steps together with the step's position in the window (a ramp from -1 to
 1); one LSTM layer runs over them, and a dense head turns each step's hidden state into
-``samples / steps`` consecutive signal samples. With ``steps = 50`` the recurrent layer
-runs over a quarter of the 200 samples, which is what makes the LSTM trainable on a CPU at
+``samples / steps`` consecutive signal samples. With the default ``steps = 25`` the
+recurrent layer runs over an eighth of the 200 samples (8 samples per step), which is what
+makes the LSTM trainable on a CPU at
 every training size of the sweep (TensorFlow's CPU LSTM costs per step, not per sample).
 The signal is standardised with one common scale (its early samples are zero for every
 sample), the loss is the mean squared error, training as for the dense networks
@@ -15,13 +16,15 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from metacirc.io import atomic_path
 from metacirc.surrogates.base import SurrogateInputError
+from metacirc.surrogates.files import reading
 from metacirc.surrogates.nn import NeuralNetworkSurrogate
-from metacirc.surrogates.scaling import InputScaler, OutputScaler
+from metacirc.surrogates.scaling import OutputScaler
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow, keras
 
 WEIGHTS_FILE = "network.weights.h5"
@@ -39,22 +42,23 @@ def few_to_sequence_network(
             f"allowed values are {divisors}"
         )
     per_step = n_samples // steps
-    inputs = keras.Input(shape=(n_inputs,))
-    embedded = keras.layers.Dense(units, activation="silu")(inputs)
-    repeated = keras.layers.RepeatVector(steps)(embedded)
+    inputs = keras.Input(shape=(n_inputs,), name="inputs")
+    embedded = keras.layers.Dense(units, activation="silu", name="embedding")(inputs)
+    repeated = keras.layers.RepeatVector(steps, name="repeated")(embedded)
     ramp = np.linspace(-1.0, 1.0, steps, dtype="float32").reshape(1, steps, 1)
     position = keras.layers.Lambda(
         lambda tensor: keras.ops.broadcast_to(
             keras.ops.convert_to_tensor(ramp), (keras.ops.shape(tensor)[0], steps, 1)
         ),
         output_shape=(steps, 1),
+        name="position",
     )(repeated)
-    sequence = keras.layers.Concatenate(axis=-1)([repeated, position])
-    hidden = keras.layers.LSTM(units, return_sequences=True)(sequence)
-    hidden = keras.layers.Dense(head, activation="silu")(hidden)
-    samples = keras.layers.Dense(per_step)(hidden)
-    signal = keras.layers.Reshape((n_samples,))(samples)
-    return keras.Model(inputs, signal)
+    sequence = keras.layers.Concatenate(axis=-1, name="sequence")([repeated, position])
+    hidden = keras.layers.LSTM(units, return_sequences=True, name="lstm")(sequence)
+    hidden = keras.layers.Dense(head, activation="silu", name="head")(hidden)
+    samples = keras.layers.Dense(per_step, name="samples")(hidden)
+    signal = keras.layers.Reshape((n_samples,), name="signal")(samples)
+    return keras.Model(inputs, signal, name="few_to_sequence")
 
 
 class LstmSurrogate(NeuralNetworkSurrogate):
@@ -66,6 +70,10 @@ class LstmSurrogate(NeuralNetworkSurrogate):
     # Fitted as the dense network (NeuralNetworkSurrogate._fit) with this network, the
     # signal's samples scaled together and not logged.
     _log_outputs = False
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.signal = True  # its outputs are always the samples of one signal
 
     def _network(self, n_inputs: int, n_samples: int) -> keras.Model:
         return few_to_sequence_network(
@@ -87,7 +95,8 @@ class LstmSurrogate(NeuralNetworkSurrogate):
 
     def _load_state(self, directory: Path) -> None:
         configure_tensorflow(self.threads)
-        self.output_scaler = OutputScaler.load(directory / SCALER_FILE)
-        self.input_scaler = InputScaler(self.lower, self.upper)
+        with reading(directory / SCALER_FILE):
+            self.output_scaler = OutputScaler.load(directory / SCALER_FILE)
         self.network = self._network(len(self.inputs), len(self.output_names))
-        self.network.load_weights(directory / WEIGHTS_FILE)
+        with reading(directory / WEIGHTS_FILE):
+            self.network.load_weights(directory / WEIGHTS_FILE)

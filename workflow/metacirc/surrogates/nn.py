@@ -2,13 +2,17 @@
 outputs of a model.
 
 Inputs are scaled from their bounds to [-1, 1]; outputs are log-transformed where positive
-(``log_outputs``) and standardised; the loss is the mean squared error on the standardised
+(``log_outputs``) and standardised (the samples of a signal, ``nn_signal``, with one common
+scale); the loss is the mean squared error on the standardised
 outputs, minimised by Adam with early stopping on a validation part of the training set
 (best weights restored; :mod:`metacirc.surrogates.training`). The paper's network is
 ``hidden_layers: [64, 32, 32]``, ReLU, constant learning rate (method ``nn_paper``); the
 default ``nn`` is wider, with SiLU, a cosine learning-rate decay and log outputs: at
 Model 1's full training size its worst test error is 8x lower (3.4 % against 29 %) for
 3x the fit time (see the README).
+
+The saved network (``network.keras``) has named layers and no save date or object ids,
+so that the same fit saves the same bytes.
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ import numpy as np
 
 from metacirc.io import atomic_path
 from metacirc.surrogates.base import Surrogate
-from metacirc.surrogates.scaling import InputScaler, OutputScaler
+from metacirc.surrogates.files import normalise_keras_archive, reading
+from metacirc.surrogates.scaling import OutputScaler
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow, keras, seed_everything, tf
 from metacirc.surrogates.training import predict_in_batches, train_network
 
@@ -29,13 +34,17 @@ ACTIVATIONS = ("relu", "silu", "tanh", "gelu")
 
 
 def dense_network(n_inputs: int, n_outputs: int, hidden: list[int], activation: str) -> keras.Model:
-    """A fully connected network ``n_inputs -> hidden... -> n_outputs`` (linear last layer)."""
+    """A fully connected network ``n_inputs -> hidden... -> n_outputs`` (linear last layer).
+
+    Layers carry fixed names (``hidden_1``, ..., ``outputs``), not Keras' per-process
+    counters, so that equal networks save equal files."""
     if activation not in ACTIVATIONS:
         raise ValueError(f"setting activation: {activation!r} is not one of {list(ACTIVATIONS)}")
-    layers = [keras.Input(shape=(n_inputs,))]
-    layers += [keras.layers.Dense(width, activation=activation) for width in hidden]
-    layers.append(keras.layers.Dense(n_outputs))
-    return keras.Sequential(layers)
+    layers = [keras.Input(shape=(n_inputs,), name="inputs")]
+    layers += [keras.layers.Dense(width, activation=activation, name=f"hidden_{k}")
+               for k, width in enumerate(hidden, start=1)]  # fmt: skip
+    layers.append(keras.layers.Dense(n_outputs, name="outputs"))
+    return keras.Sequential(layers, name="network")
 
 
 def tensorflow_forward(surrogate: Surrogate):  # -> Callable[[tf.Tensor], tf.Tensor]
@@ -45,8 +54,7 @@ def tensorflow_forward(surrogate: Surrogate):  # -> Callable[[tf.Tensor], tf.Ten
     For gradient-based inverse problems: the scalers are TensorFlow ops around the
     network, so gradients flow from physical outputs to physical inputs.
     """
-    low = tf.constant(surrogate.lower, tf.float32)
-    width = tf.constant(surrogate.upper - surrogate.lower, tf.float32)
+    inputs_scaler = surrogate.input_scaler.as_constants(lambda a: tf.constant(a, tf.float32))
     scaler = surrogate.output_scaler
     mean = tf.constant(scaler.mean, tf.float32)
     scale = tf.constant(scaler.scale, tf.float32)
@@ -55,7 +63,7 @@ def tensorflow_forward(surrogate: Surrogate):  # -> Callable[[tf.Tensor], tf.Ten
     network = surrogate.network
 
     def forward(inputs: tf.Tensor) -> tf.Tensor:
-        z = network(2.0 * (tf.cast(inputs, tf.float32) - low) / width - 1.0, training=False)
+        z = network(inputs_scaler.transform(tf.cast(inputs, tf.float32)), training=False)
         value = tf.where(constant, mean, z * scale + mean)
         return tf.where(logged, tf.exp(tf.where(logged, value, 0.0)), value)
 
@@ -70,9 +78,8 @@ class NeuralNetworkSurrogate(Surrogate):
     def _fit(self, x: np.ndarray, y: np.ndarray) -> None:
         configure_tensorflow(self.threads)
         seed_everything(self.seed)
-        self.input_scaler = InputScaler(self.lower, self.upper)
         self.output_scaler = OutputScaler.fit(
-            y, log_positive=self._log_outputs, common_scale=self._is_signal
+            y, log_positive=self._log_outputs, common_scale=self.signal
         )
         self.network = self._network(x.shape[1], y.shape[1])
         report = train_network(
@@ -101,11 +108,6 @@ class NeuralNetworkSurrogate(Surrogate):
         return dense_network(n_inputs, n_outputs, list(self.settings["hidden_layers"]),
                              self.settings["activation"])
 
-    @property
-    def _is_signal(self) -> bool:
-        """Many output columns of one signal: scale them together (see OutputScaler)."""
-        return len(self.output_names) > 50
-
     def _predict(self, x: np.ndarray) -> np.ndarray:
         z = predict_in_batches(self.network, self.input_scaler.transform(x))
         return self.output_scaler.inverse(z)
@@ -117,11 +119,13 @@ class NeuralNetworkSurrogate(Surrogate):
     def _save_state(self, directory: Path) -> None:
         with atomic_path(directory / NETWORK_FILE) as tmp:
             self.network.save(tmp)
+            normalise_keras_archive(tmp)
         with atomic_path(directory / SCALER_FILE) as tmp:
             self.output_scaler.save(tmp)
 
     def _load_state(self, directory: Path) -> None:
         configure_tensorflow(self.threads)
-        self.network = keras.models.load_model(directory / NETWORK_FILE, compile=False)
-        self.output_scaler = OutputScaler.load(directory / SCALER_FILE)
-        self.input_scaler = InputScaler(self.lower, self.upper)
+        with reading(directory / NETWORK_FILE):
+            self.network = keras.models.load_model(directory / NETWORK_FILE, compile=False)
+        with reading(directory / SCALER_FILE):
+            self.output_scaler = OutputScaler.load(directory / SCALER_FILE)

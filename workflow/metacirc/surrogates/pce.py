@@ -65,6 +65,7 @@ import scipy.linalg
 
 from metacirc.io import atomic_path
 from metacirc.surrogates.base import Surrogate, SurrogateInputError
+from metacirc.surrogates.files import reading, write_npz
 from metacirc.surrogates.threads import limit_threads
 
 STATE_FILE = "pce.npz"
@@ -151,7 +152,21 @@ class PolynomialChaosSurrogate(Surrogate):
         z = self._standard(x)
         n, m = y.shape
         d = len(self.inputs)
-        best: list[_Expansion | None] = [None] * m
+        fixed = [p.name for p, spread in zip(self.inputs, np.ptp(x, axis=0), strict=True)
+                 if spread == 0.0]  # fmt: skip
+        if fixed:
+            raise SurrogateInputError(
+                f"pce: input(s) {fixed} take a single value on all {n} training samples, so "
+                f"the polynomial basis in them is singular; sample them over their bounds, or "
+                f"leave them out of the metamodel's inputs (sampled: false)"
+            )
+        # an output constant on the training set is its constant term, exactly
+        best: list[_Expansion | None] = [
+            _Expansion(settings["q_values"][0], 0, 1, "least_squares", 0.0,
+                       np.zeros((1, d), dtype=np.int64), y[:1, j].copy())
+            if np.ptp(y[:, j]) == 0.0 else None
+            for j in range(m)
+        ]  # fmt: skip
         candidates = 0
         lars_scored: set[bytes] = set()  # term sets LARS has run on (q-bases can coincide)
         for q in settings["q_values"]:
@@ -262,9 +277,9 @@ class PolynomialChaosSurrogate(Surrogate):
 
     def _save_state(self, directory: Path) -> None:
         e = self._expansions
-        with atomic_path(directory / STATE_FILE) as tmp, open(tmp, "wb") as handle:
-            np.savez(
-                handle,
+        with atomic_path(directory / STATE_FILE) as tmp:
+            write_npz(
+                tmp,
                 q=np.array([x.q for x in e]),
                 degree=np.array([x.degree for x in e]),
                 basis_size=np.array([x.basis_size for x in e]),
@@ -278,7 +293,7 @@ class PolynomialChaosSurrogate(Surrogate):
             )
 
     def _load_state(self, directory: Path) -> None:
-        with np.load(directory / STATE_FILE) as data:
+        with reading(directory / STATE_FILE), np.load(directory / STATE_FILE) as data:
             bounds = np.cumsum(np.concatenate([[0], data["n_terms"]]))
             expansions = [
                 _Expansion(
@@ -302,8 +317,9 @@ class PolynomialChaosSurrogate(Surrogate):
 
     # ------------------------------------------------------------------ helpers
     def _standard(self, x: np.ndarray) -> np.ndarray:
-        """Inputs mapped from their bounds to [-1, 1], the Legendre polynomials' interval."""
-        return 2.0 * (x - self.lower) / (self.upper - self.lower) - 1.0
+        """Inputs mapped from their bounds to [-1, 1], the Legendre polynomials' interval
+        (the shared input scaler)."""
+        return self.input_scaler.transform(x)
 
     def _checked_settings(self) -> dict[str, Any]:
         """The settings, checked and converted; an error names the bad one."""

@@ -1,26 +1,116 @@
 """The one list of metamodel methods: each method module registers its class here.
 
-A *method* is a surrogate class plus default settings; a *preset* is a second name for a
-class with other defaults (``nn_paper`` is the ``nn`` class with the paper's 64-32-32 ReLU
-network). The config schema, the sweep and the plots read the names from here.
+A *method* is a surrogate class plus its settings (each with a type, an allowed range, a
+default and a description) and what it can serve: the model's scalar outputs or its
+signal (``targets``), gradient-based inverse problems and UQ (``differentiable``), and
+Sobol' indices read from its coefficients (``analytic_sobol``). A *preset* is a second
+name for a class with other defaults (``nn_paper`` is the ``nn`` class with the paper's
+64-32-32 ReLU network). The config check, the sweep, the rules and the plots read the
+methods, their capabilities and their settings from here, never a method's name.
 """
 
 from __future__ import annotations
 
 import importlib
+import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-from metacirc.surrogates.base import Surrogate
+from metacirc.surrogates.base import SPEC_FILE, TIMING_FILE, InputBound, Surrogate
+from metacirc.surrogates.files import reading
+
+TARGETS = ("scalars", "signal")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One setting of a method: its type, allowed values and what it does.
+
+    ``kind``: ``"int"``, ``"number"``, ``"bool"``, ``"choice"`` (one of ``choices``),
+    ``"int_list"`` or ``"number_list"`` (non-empty lists, every item in range).
+    ``low`` / ``high`` bound a number (or every list item); ``low_open`` / ``high_open``
+    exclude the bound itself. ``nullable``: ``null`` is allowed too (no cap).
+    """
+
+    kind: str
+    description: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    nullable: bool = False
+
+    def allowed(self) -> str:
+        """What the setting allows, in words (``an integer >= 1``)."""
+        if self.kind == "bool":
+            text = "true or false"
+        elif self.kind == "choice":
+            text = "one of " + ", ".join(self.choices)
+        else:
+            noun = {"int": "an integer", "number": "a number",
+                    "int_list": "a non-empty list of integers",
+                    "number_list": "a non-empty list of numbers"}[self.kind]
+            text = noun + self._range_text(" each" if self.kind.endswith("_list") else "")
+        return text + (", or null" if self.nullable else "")
+
+    def _range_text(self, each: str) -> str:
+        if self.low is not None and self.high is not None:
+            left = "(" if self.low_open else "["
+            right = ")" if self.high_open else "]"
+            return f"{each} in {left}{self.low:g}, {self.high:g}{right}"
+        if self.low is not None:
+            return f"{each} {'>' if self.low_open else '>='} {self.low:g}"
+        if self.high is not None:
+            return f"{each} {'<' if self.high_open else '<='} {self.high:g}"
+        return ""
+
+    def problem(self, value: Any) -> str | None:
+        """``None`` if ``value`` is allowed, else why not (without the setting's name)."""
+        if value is None:
+            return None if self.nullable else f"null is not allowed; allowed: {self.allowed()}"
+        bad = f"{value!r} is not allowed; allowed: {self.allowed()}"
+        if self.kind == "bool":
+            return None if isinstance(value, bool) else bad
+        if self.kind == "choice":
+            return None if isinstance(value, str) and value in self.choices else bad
+        if self.kind in ("int", "number"):
+            return None if self._number_ok(value, self.kind == "int") else bad
+        items_int = self.kind == "int_list"
+        if not isinstance(value, list | tuple) or not value:
+            return bad
+        return None if all(self._number_ok(v, items_int) for v in value) else bad
+
+    def _number_ok(self, value: Any, integer: bool) -> bool:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return False
+        if integer and not (isinstance(value, int) or float(value).is_integer()):
+            return False
+        if not math.isfinite(value):
+            return False
+        if self.low is not None and (value < self.low or (self.low_open and value == self.low)):
+            return False
+        return not (
+            self.high is not None and (value > self.high or (self.high_open and value == self.high))
+        )
 
 
 @dataclass(frozen=True)
 class Method:
-    """A registered method: its class (module and name), defaults, and what it predicts.
+    """A registered method: its class (module and name), settings, and what it serves.
 
     ``targets`` is ``"scalars"`` (the model's scalar outputs) or ``"signal"`` (the columns
-    of the model's signal output, e.g. Model 3's 200-sample concentration).
+    of the model's signal output, an output of size > 1 such as Model 3's 200-sample
+    concentration). ``differentiable``: it gives a TensorFlow forward map of physical
+    inputs (``tensorflow_forward``), so it serves gradient-based inverse problems and the
+    UQ built on them. ``analytic_sobol``: its Sobol' indices come from its coefficients
+    (``chaos_results``) instead of a sampled design. ``predicts_std``: it gives a
+    predictive standard deviation (``predict_std``), so it serves the coverage check and
+    UQ with emulator uncertainty. ``settings`` says the type and range of every setting,
+    ``defaults`` its value in the study's default.
     """
 
     name: str
@@ -29,6 +119,23 @@ class Method:
     defaults: Mapping[str, Any] = field(default_factory=dict)
     targets: str = "scalars"
     label: str = ""
+    differentiable: bool = False
+    analytic_sobol: bool = False
+    settings: Mapping[str, Setting] = field(default_factory=dict)
+    predicts_std: bool = False
+
+    def __post_init__(self) -> None:
+        if self.targets not in TARGETS:
+            raise ValueError(f"method {self.name!r}: targets must be one of {TARGETS}")
+        if set(self.defaults) != set(self.settings):
+            raise ValueError(
+                f"method {self.name!r}: defaults {sorted(self.defaults)} and settings "
+                f"{sorted(self.settings)} must name the same settings"
+            )
+        for key, value in self.defaults.items():
+            problem = self.settings[key].problem(value)
+            if problem:
+                raise ValueError(f"method {self.name!r}: default of {key}: {problem}")
 
 
 #: Method name -> Method. Modules load lazily, so a PCE sweep never imports TensorFlow.
@@ -46,6 +153,81 @@ def method_names() -> list[str]:
     return list(METHODS)
 
 
+def _known(name: str) -> Method:
+    if name not in METHODS:
+        raise ValueError(f"unknown surrogate method {name!r}; allowed methods are {method_names()}")
+    return METHODS[name]
+
+
+def methods_serving(
+    methods: Sequence[str],
+    *,
+    targets: str | None = None,
+    differentiable: bool | None = None,
+    analytic_sobol: bool | None = None,
+    predicts_std: bool | None = None,
+) -> list[str]:
+    """The methods of ``methods`` (in their order) with the capabilities asked for;
+    ``None`` leaves a capability open. An unknown method name is an error."""
+    if targets is not None and targets not in TARGETS:
+        raise ValueError(f"targets must be one of {TARGETS}, got {targets!r}")
+    chosen = []
+    for name in methods:
+        method = _known(name)
+        if targets is not None and method.targets != targets:
+            continue
+        if differentiable is not None and method.differentiable != differentiable:
+            continue
+        if analytic_sobol is not None and method.analytic_sobol != analytic_sobol:
+            continue
+        if predicts_std is not None and method.predicts_std != predicts_std:
+            continue
+        chosen.append(name)
+    return chosen
+
+
+def methods_for(space: Any, methods: Sequence[str]) -> list[str]:
+    """The methods of ``methods`` that apply to the model of parameter space ``space``:
+    scalar methods where it has scalar outputs, signal methods where it has a signal
+    (an output of size > 1)."""
+    has_signal = any(o.size > 1 for o in space.outputs)
+    has_scalars = any(o.size == 1 for o in space.outputs)
+    serves = {"signal": has_signal, "scalars": has_scalars}
+    return [name for name in methods if serves[_known(name).targets]]
+
+
+def setting_problems(method: str, overrides: Mapping[str, Any] | None) -> list[str]:
+    """Every problem of ``overrides`` of method ``method``'s settings, one line each
+    naming the setting, the value and what is allowed (empty: all allowed)."""
+    spec = _known(method).settings
+    problems = []
+    for key, value in (overrides or {}).items():
+        if key not in spec:
+            problems.append(
+                f"{key}: unknown setting of method {method!r}; allowed settings are {sorted(spec)}"
+            )
+            continue
+        problem = spec[key].problem(value)
+        if problem:
+            problems.append(f"{key}: {problem}")
+    return problems
+
+
+def setting_docs(method: str) -> list[dict[str, str]]:
+    """One row per setting of ``method``: ``setting``, ``type`` (what is allowed),
+    ``default`` (JSON) and ``description``, for the generated config documentation."""
+    entry = _known(method)
+    return [
+        {
+            "setting": key,
+            "type": setting.allowed(),
+            "default": json.dumps(entry.defaults[key]),
+            "description": setting.description,
+        }
+        for key, setting in entry.settings.items()
+    ]
+
+
 def surrogate_class(name: str) -> type[Surrogate]:
     """The surrogate class of method or class name ``name``."""
     for method in METHODS.values():
@@ -56,16 +238,12 @@ def surrogate_class(name: str) -> type[Surrogate]:
 
 
 def method_settings(name: str, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Defaults of method ``name`` updated by ``overrides``; an unknown key is an error."""
-    if name not in METHODS:
-        raise ValueError(f"unknown surrogate method {name!r}; allowed methods are {method_names()}")
-    defaults = dict(METHODS[name].defaults)
-    unknown = sorted(set(overrides or {}) - set(defaults))
-    if unknown:
-        raise ValueError(
-            f"surrogate method {name!r}: unknown setting(s) {unknown}; "
-            f"allowed settings are {sorted(defaults)}"
-        )
+    """Defaults of method ``name`` updated by ``overrides``; a problem is an error that
+    lists every bad setting (see :func:`setting_problems`)."""
+    defaults = dict(_known(name).defaults)
+    problems = setting_problems(name, overrides)
+    if problems:
+        raise ValueError(f"surrogate method {name!r}: " + "; ".join(problems))
     return {**defaults, **(overrides or {})}
 
 
@@ -77,12 +255,52 @@ def build_surrogate(
     seed: int = 0,
     threads: int = 1,
 ) -> Surrogate:
-    """A new, unfitted surrogate of method ``name`` with its settings and ``overrides``."""
+    """A new, unfitted surrogate of method ``name`` with its settings and ``overrides``.
+
+    For a signal method, ``outputs`` are the columns of one signal (learnt together)."""
     settings = method_settings(name, overrides)
     cls = surrogate_class(name)
-    surrogate = cls(inputs, outputs, settings, seed, threads)
+    surrogate = cls(inputs, outputs, settings, seed, threads,
+                    signal=METHODS[name].targets == "signal")  # fmt: skip
     surrogate.method_name = name
     return surrogate
+
+
+def load_surrogate(directory: str | Path, threads: int = 1) -> Surrogate:
+    """Read a surrogate written by :meth:`Surrogate.save`; it predicts as before saving.
+
+    A damaged file is a :class:`~metacirc.surrogates.files.SurrogateFileError` naming it."""
+    directory = Path(directory)
+    spec_path = directory / SPEC_FILE
+    if not spec_path.is_file():
+        raise FileNotFoundError(f"{directory}: no saved surrogate ({SPEC_FILE} missing)")
+    with reading(spec_path):
+        spec = json.loads(spec_path.read_text())
+        method = str(spec["method"])
+        inputs = [InputBound(name, low, high) for name, low, high in spec["inputs"]]
+        outputs, settings, seed = spec["outputs"], spec["settings"], spec["seed"]
+        n_train, info = int(spec["n_train"]), dict(spec.get("info", {}))
+        fit_seconds = float(spec.get("fit_seconds", "nan"))  # a spec saved before timing.json
+    cls = surrogate_class(method)
+    registered = METHODS.get(method)
+    signal = bool(spec.get("signal", registered is not None and registered.targets == "signal"))
+    surrogate = cls(inputs, outputs, settings, seed, threads, signal=signal)
+    surrogate.method_name = method
+    surrogate._load_state(directory)
+    surrogate.n_train = n_train
+    surrogate.info = info
+    surrogate.fit_seconds = fit_seconds
+    timing = directory / TIMING_FILE
+    if timing.is_file():
+        with reading(timing):
+            surrogate.fit_seconds = float(json.loads(timing.read_text())["fit_seconds"])
+    surrogate.fitted = True
+    return surrogate
+
+
+# ---------------------------------------------------------------------- the methods
+def _int(description: str, low: float | None = 1, **kwargs: Any) -> Setting:
+    return Setting("int", description, low=low, **kwargs)
 
 
 #: Training settings every network method shares (mini-batch Adam, early stopping).
@@ -93,6 +311,27 @@ NETWORK_TRAINING = {
     "epochs": 600,
     "patience": 60,
     "validation_fraction": 0.1,
+}
+NETWORK_TRAINING_SETTINGS = {
+    "learning_rate": Setting("number", "Adam's initial learning rate (standardised outputs)",
+                             low=0.0, high=1.0, low_open=True),
+    "schedule": Setting("choice", "learning rate: constant, or cosine decay over the planned "
+                        "steps to 1 % of the initial rate", choices=("constant", "cosine")),
+    "batch_size": _int("training samples per optimiser step (at most the fitting part)"),
+    "epochs": _int("largest number of passes over the fitting part"),
+    "patience": _int("epochs without a lower validation loss before training stops"),
+    "validation_fraction": Setting("number", "share of the training samples held out for "
+                                   "early stopping (at least one, seeded)", low=0.0, high=1.0,
+                                   low_open=True, high_open=True),
+    "max_steps": _int("cap on the optimiser steps: large training sets run fewer epochs"),
+}
+DENSE_SETTINGS = {
+    **NETWORK_TRAINING_SETTINGS,
+    "hidden_layers": Setting("int_list", "widths of the hidden layers", low=1),
+    "activation": Setting("choice", "activation of the hidden layers",
+                          choices=("relu", "silu", "tanh", "gelu")),
+    "log_outputs": Setting("bool", "learn the outputs positive on the training set as "
+                           "logarithms (relative errors)"),
 }
 
 # The methods of metacirc. Defaults here are the study's defaults; config overrides them.
@@ -109,6 +348,8 @@ register(
             "max_steps": 40000,
         },
         label="NN (128-128-64, SiLU)",
+        differentiable=True,
+        settings=DENSE_SETTINGS,
     )
 )
 register(
@@ -126,6 +367,8 @@ register(
             "max_steps": 40000,
         },
         label="NN paper (64-32-32, ReLU)",
+        differentiable=True,
+        settings=DENSE_SETTINGS,
     )
 )
 register(
@@ -142,6 +385,19 @@ register(
             "max_basis_size": 3500,
         },
         label="PCE (OpenTURNS)",
+        analytic_sobol=True,
+        settings={
+            "max_degree": _int("highest total degree of the candidate bases"),
+            "q_values": Setting("number_list", "q-norms of the hyperbolic truncation tried",
+                                low=0.0, high=1.0, low_open=True),
+            "truncation_threshold": Setting("number", "terms below this share of the largest "
+                                            "non-constant coefficient are dropped",
+                                            low=0.0, high=1.0, high_open=True),
+            "lars_max_ratio": Setting("number", "training samples per basis term below which "
+                                      "LARS selects the terms", low=1.0, low_open=True),
+            "lars_max_train": _int("largest training size at which LARS is tried", low=0),
+            "max_basis_size": _int("largest candidate basis (terms)"),
+        },
     )
 )
 register(
@@ -151,6 +407,14 @@ register(
         "GaussianProcessSurrogate",
         defaults={"max_train": 1000, "restarts": 0, "noise_level": 1e-5},
         label="GP (scikit-learn)",
+        predicts_std=True,
+        settings={
+            "max_train": _int("largest training size fitted (exact GP, O(n^3)); the sweep "
+                              "skips larger sizes; null: no cap", low=2, nullable=True),
+            "restarts": _int("optimiser restarts of the kernel hyperparameters", low=0),
+            "noise_level": Setting("number", "initial nugget variance (standardised outputs)",
+                                   low=1e-10, high=1e-1),
+        },
     )
 )
 register(
@@ -172,6 +436,13 @@ register(
         },
         targets="signal",
         label="LSTM (few-to-sequence)",
+        differentiable=True,
+        settings={
+            **NETWORK_TRAINING_SETTINGS,
+            "units": _int("width of the input embedding and of the LSTM layer"),
+            "steps": _int("LSTM time steps; must divide the signal's samples"),
+            "dense_head": _int("width of the dense layer after the LSTM, per step"),
+        },
     )
 )
 register(
@@ -188,5 +459,35 @@ register(
         },
         targets="signal",
         label="NN, whole signal (dense)",
+        differentiable=True,
+        settings=DENSE_SETTINGS,
+    )
+)
+register(
+    Method(
+        "nn_ensemble",
+        "metacirc.surrogates.ensemble",
+        "EnsembleSurrogate",
+        defaults={
+            **NETWORK_TRAINING,
+            "hidden_layers": [128, 128, 64],
+            "activation": "silu",
+            "log_outputs": True,
+            "max_steps": 40000,
+            "members": 5,
+            "calibration_fraction": 0.1,
+            "sizes": "largest",
+        },
+        label="NN ensemble (128-128-64 members)",
+        predicts_std=True,
+        settings={
+            **DENSE_SETTINGS,
+            "members": _int("networks of the ensemble, each from its own seed", low=2),
+            "calibration_fraction": Setting(
+                "number", "share of the training samples held out to calibrate the spread "
+                "(split-conformal; seeded)", low=0.0, high=0.5, low_open=True),
+            "sizes": Setting("choice", "training sizes the sweep fits: the largest only, or "
+                             "all of split.training_sizes", choices=("largest", "all")),
+        },
     )
 )

@@ -1,6 +1,8 @@
 """Input and output scaling shared by the surrogates (callers see physical units only).
 
-Inputs map linearly from their sampling bounds to [-1, 1]. Outputs are standardised
+Inputs map linearly from their sampling bounds to [-1, 1], for every method
+(:class:`InputScaler`, also on TensorFlow tensors for the differentiable forward maps).
+Outputs are standardised
 (z-score) after an optional log transform of the columns that are positive on the
 training set: the 0D outputs are mostly positive quantities spanning an order of
 magnitude, for which relative errors matter, and a log makes their errors relative.
@@ -19,19 +21,28 @@ from pathlib import Path
 
 import numpy as np
 
+from metacirc.surrogates.files import write_npz
+
 #: Relative spread (std / |mean|) below which a training output counts as constant.
 CONSTANT_SPREAD = 1e-3
 
 
 @dataclass
 class InputScaler:
-    """Linear map of each input from ``[low, high]`` to ``[-1, 1]``."""
+    """Linear map of each input from ``[low, high]`` to ``[-1, 1]``.
+
+    ``transform`` is plain arithmetic, so it also maps TensorFlow tensors (see
+    :meth:`as_constants`)."""
 
     low: np.ndarray
     high: np.ndarray
 
-    def transform(self, x: np.ndarray) -> np.ndarray:
+    def transform(self, x):  # np.ndarray or tf.Tensor -> the same
         return 2.0 * (x - self.low) / (self.high - self.low) - 1.0
+
+    def as_constants(self, convert) -> InputScaler:  # convert: array -> tensor
+        """The same map with bounds converted by ``convert`` (e.g. to float32 tensors)."""
+        return InputScaler(convert(self.low), convert(self.high))
 
 
 @dataclass
@@ -78,9 +89,8 @@ class OutputScaler:
         return np.where(self.logged, np.exp(np.where(self.logged, value, 0.0)), value)
 
     def save(self, path: Path) -> None:
-        with open(path, "wb") as handle:
-            np.savez(handle, logged=self.logged, mean=self.mean, scale=self.scale,
-                     constant=self.constant)
+        write_npz(path, logged=self.logged, mean=self.mean, scale=self.scale,
+                  constant=self.constant)
 
     @classmethod
     def load(cls, path: Path) -> OutputScaler:
