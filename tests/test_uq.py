@@ -89,3 +89,24 @@ def _assert_figure(png):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert png.stat().st_size > 5000
     assert png.with_suffix(".pdf").read_bytes()[:4] == b"%PDF"
+
+
+def test_the_uq_job_checks_held_inputs_against_the_networks_it_loaded(repo):
+    """The job's own check (after the parse-time one) names the field, value and bounds."""
+    from metacirc.applications.uq import check_uq_settings
+    from metacirc.parameters import load_parameter_space
+    from metacirc.surrogates.registry import build_surrogate
+
+    space = load_parameter_space(repo / "config" / "models" / "pah.yaml")
+    outputs = [o.name for o in space.scalar_outputs]
+    pre = build_surrogate("gp", space.sampled_inputs, outputs)
+    post = build_surrogate("gp", space.sampled_inputs, outputs)
+    uq = {"measurements": {"mean_pa_pressure": {}}, "fixed_inputs": {"shunt_diameter": 7.6},
+          "intervention": {"shunt_diameter": 10.0}}
+    check_uq_settings(uq, pre, post)
+    with pytest.raises(ValueError, match=r"uq\.fixed_inputs\.shunt_diameter: 4 is outside "
+                                         r"the input's bounds \[5, 10\]"):
+        check_uq_settings({**uq, "fixed_inputs": {"shunt_diameter": 4.0}}, pre, post)
+    with pytest.raises(ValueError, match=r"uq\.intervention\.heart_rate: not an input of the "
+                                         r"post-intervention NN"):
+        check_uq_settings({**uq, "intervention": {"heart_rate": 80.0}}, pre, post)

@@ -118,7 +118,7 @@ rule inverse_problems:
         pdfs=["results/{model}/inverse/history.pdf", "results/{model}/inverse/recovered.pdf"],
     params:
         settings=settings_of(),
-        inverse=lambda wildcards: {**CONFIG["inverse"], "seed": derive_seed(CONFIG["seed"], "inverse", wildcards.model)},
+        inverse=inverse_options,
     log:
         "logs/inverse_problems/{model}.log",
     benchmark:
@@ -135,8 +135,8 @@ rule inverse_problems:
 
 rule patient_uq:
     input:
-        pre_surrogate=f"results/{UQ['pre_model']}/surrogates/nn",
-        post_surrogate=f"results/{UQ['post_model']}/surrogates/nn",
+        pre_surrogate=uq_surrogate("pre_model"),
+        post_surrogate=uq_surrogate("post_model"),
         pre_train=f"results/{UQ['pre_model']}/split/train.parquet",
         pre_space=space_file_of(CONFIG, UQ["pre_model"]),
         post_space=space_file_of(CONFIG, UQ["post_model"]),

@@ -35,8 +35,9 @@ from metacirc.surrogates.base import Surrogate
 
 log = logging.getLogger(__name__)
 
-#: Pant et al. 2022, their patient with a 7.6 mm Potts shunt (spec/models.md §4):
-#: Qp:Qs, relative change of LV and RV output (%). A comparison, not a target.
+#: What Pant et al. 2022 report for their patient after a 7.6 mm Potts shunt (aortic and
+#: PA pressures then nearly equal): Qp:Qs, relative change of LV and RV output (%). A
+#: comparison, not a target.
 PANT_2022 = {"qp_qs_ratio": 0.72, "lv_output_change_percent": -16.0,
              "rv_output_change_percent": 18.0}
 
@@ -57,19 +58,30 @@ class UqResult:
 
 
 def check_uq_settings(uq: dict[str, Any], pre: Surrogate, post: Surrogate) -> None:
-    """Measurements must be outputs and fixed/intervention names inputs of the NNs."""
+    """Measurements must be outputs of the pre-intervention NN, ``fixed_inputs`` inputs of
+    it and ``intervention`` inputs of the post-intervention NN, inside their bounds.
+
+    The same rules as :func:`metacirc.study_checks.uq_problems`, which checks the study
+    before any job; here they hold the NNs actually loaded to them.
+    """
     for name in uq["measurements"]:
         if name not in pre.output_names:
             raise ValueError(
                 f"config field uq.measurements.{name}: not an output of the pre-intervention "
                 f"NN; outputs are {pre.output_names}"
             )
-    for field in ("fixed_inputs", "intervention"):
-        for name in uq[field]:
-            if name not in post.input_names:
+    for field, nn, role in (("fixed_inputs", pre, "pre"), ("intervention", post, "post")):
+        for name, value in uq[field].items():
+            if name not in nn.input_names:
                 raise ValueError(
-                    f"config field uq.{field}.{name}: not a sampled input; inputs are "
-                    f"{post.input_names}"
+                    f"config field uq.{field}.{name}: not an input of the {role}-intervention "
+                    f"NN; its inputs are {nn.input_names}"
+                )
+            k = nn.input_names.index(name)
+            if not nn.lower[k] <= value <= nn.upper[k]:
+                raise ValueError(
+                    f"config field uq.{field}.{name}: {value:g} is outside the input's "
+                    f"bounds [{nn.lower[k]:g}, {nn.upper[k]:g}]"
                 )
 
 

@@ -1,0 +1,403 @@
+"""Parse-time checks of a study's application sections: ``sensitivity``, ``inverse``, ``uq``.
+
+What the schema cannot check because it needs the parameter-space files: that a bar-chart
+output, a UQ measurement or a held input names an output or input of the right study
+entry, that held values lie inside their input's bounds, that the UQ's two entries are the
+pre- and post-intervention variants of Model 2 with a differentiable metamodel, and which
+inverse checks will run. :func:`check_applications` runs them all before any job (the
+workflow calls it from ``workflow/rules/common.smk``) and raises one
+:class:`~metacirc.config.ConfigError` listing every problem, each naming its config field
+and what it allows, and returns the warnings (what is allowed but worth a word); the
+``*_problems`` functions return the lines themselves.
+
+Light on purpose: reads the parameter-space files only (no TensorFlow, no numba).
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+from metacirc.config import (
+    SCHEMA_PATH,
+    ConfigError,
+    enabled_models,
+    model_of,
+    model_settings,
+    space_file_of,
+    surrogate_methods,
+)
+from metacirc.parameters import Parameter, ParameterSpace, ParameterSpaceError, load_parameter_space
+
+#: The model the patient UQ runs on, and the variant each of its two roles needs.
+UQ_MODEL = "pah"
+UQ_ROLES = {"pre_model": "pre", "post_model": "post"}
+#: The post-intervention outputs the UQ's comparison with Pant et al. 2022 reads.
+UQ_COMPARED_OUTPUTS = ("qp_qs_ratio", "lv_stroke_volume", "rv_stroke_volume")
+
+
+def _space(config: dict[str, Any], key: str) -> ParameterSpace | None:
+    """The parameter-space file of study entry ``key``; None when it does not load (that
+    is :func:`metacirc.config.check_models`' error to report)."""
+    try:
+        return load_parameter_space(space_file_of(config, key))
+    except (ParameterSpaceError, OSError):
+        return None
+
+
+def differentiable_methods(methods: list[str], targets: str | None = None) -> list[str]:
+    """The methods of ``methods`` whose fitted metamodel is differentiable (gives a
+    TensorFlow forward map), in order; ``targets`` (``"scalars"``, ``"signal"``) keeps only
+    the methods that predict those outputs."""
+    from metacirc.surrogates.registry import methods_serving
+
+    return methods_serving(methods, targets=targets, differentiable=True)
+
+
+def uq_method(config: dict[str, Any], key: str) -> str | None:
+    """The metamodel the patient UQ loads for study entry ``key``: ``nn`` where swept,
+    else the entry's first differentiable scalar method; None if it sweeps none."""
+    methods = differentiable_methods(surrogate_methods(config, key), targets="scalars")
+    if "nn" in methods:
+        return "nn"
+    return methods[0] if methods else None
+
+
+def inverse_method(config: dict[str, Any], key: str) -> str | None:
+    """The metamodel of the synthetic inverse check of entry ``key``: the first swept
+    differentiable method that predicts the model's signal (an output of size > 1) or,
+    for a model without one, its scalars; None when the entry sweeps none (common.smk's
+    ``inverse_method`` calls this)."""
+    space = _space(config, key)
+    if space is None:
+        return None
+    targets = "signal" if any(o.size > 1 for o in space.outputs) else "scalars"
+    methods = differentiable_methods(surrogate_methods(config, key), targets=targets)
+    return methods[0] if methods else None
+
+
+def _bounds_text(parameter: Parameter) -> str:
+    unit = f" {parameter.unit}" if parameter.unit not in ("", "1") else ""
+    return f"[{parameter.low:g}, {parameter.high:g}]{unit}"
+
+
+def held_input_problems(
+    field: str, values: dict[str, float], space: ParameterSpace, key: str
+) -> list[str]:
+    """Problems of inputs held at given values (``name -> value``, in the input's unit):
+    each must be a sampled input of entry ``key``'s space, its value inside its bounds.
+    ``field`` is the config field holding ``values`` (``uq.fixed_inputs``)."""
+    problems = []
+    sampled = [p.name for p in space.sampled_inputs]
+    for name, value in values.items():
+        if name not in space.input_names:
+            problems.append(
+                f"config field {field}.{name}: not an input of study entry {key} (model "
+                f"{space.name}); its sampled inputs are {sampled}"
+            )
+            continue
+        parameter = space.input(name)
+        if not parameter.sampled:
+            problems.append(
+                f"config field {field}.{name}: input {name} of study entry {key} is not "
+                f"sampled (sampled: false in {space.source}, held at its default "
+                f"{parameter.default:g}), so its metamodel has no such input; the sampled "
+                f"inputs are {sampled}"
+            )
+        elif not parameter.low <= float(value) <= parameter.high:
+            problems.append(
+                f"config field {field}.{name}: {value:g} is outside the bounds "
+                f"{_bounds_text(parameter)} of input {name} of study entry {key} "
+                f"({space.source}); give a value in {_bounds_text(parameter)}"
+            )
+    return problems
+
+
+def _uq_entry_problems(
+    config: dict[str, Any], field: str
+) -> tuple[list[str], ParameterSpace | None]:
+    """Problems of ``uq.pre_model`` or ``uq.post_model``, and the entry's space if usable."""
+    uq = config["uq"]
+    key = uq[field]
+    variant = UQ_ROLES[field]
+    role = "pre-intervention model (no shunt)" if variant == "pre" else (
+        "post-intervention model (with the shunt)")
+    wanted = f"an entry of model {UQ_MODEL} with variant {variant}"
+    suitable = [k for k in enabled_models(config) if model_of(config, k) == UQ_MODEL
+                and (model_settings(config, k).variant or "post") == variant]
+    hint = f"entries that fit: {suitable}" if suitable else "the study has none"
+    where = f"config field uq.{field}: {key!r}"
+    if key not in config["models"]:
+        return [f"{where} is not a study entry (entries are {list(config['models'])}); the "
+                f"{role} must be {wanted} ({hint}), or set uq.enabled: false"], None
+    if key not in enabled_models(config):
+        return [f"{where} is a study entry with enabled: false; enable it (the {role} must "
+                f"be {wanted}) or set uq.enabled: false"], None
+    model = model_of(config, key)
+    if model != UQ_MODEL:
+        return [f"{where} is an entry of model {model}; the {role} must be {wanted} "
+                f"({hint}), or set uq.enabled: false"], None
+    own = model_settings(config, key).variant or "post"
+    if own != variant:
+        return [f"{where} is model {UQ_MODEL} with variant {own}; the {role} must have "
+                f"variant {variant} (models.{key}.variant; {hint})"], None
+    space = _space(config, key)
+    if space is None:
+        return [], None
+    from metacirc.surrogates.registry import method_names
+
+    if uq_method(config, key) is None:
+        swept = surrogate_methods(config, key)
+        why = "surrogates.enabled is false" if not config["surrogates"]["enabled"] else (
+            f"its methods are {swept}")
+        scalar_networks = differentiable_methods(method_names(), targets="scalars")
+        return [f"{where} sweeps no differentiable metamodel of its scalar outputs ({why}); "
+                f"the UQ solves its inverse problems through one, so give entry {key} one of "
+                f"{scalar_networks} (models.{key}.methods or surrogates.methods)"], space
+    return [], space
+
+
+def uq_problems(config: dict[str, Any]) -> list[str]:
+    """Problems of the ``uq`` section of a validated study (none when it is disabled).
+
+    The entries' roles (model ``pah``, variants ``pre`` and ``post``, each with a
+    differentiable scalar metamodel); the measurements, outputs of the pre-intervention
+    entry; ``fixed_inputs`` (held in the inverse UQ), sampled inputs of the
+    pre-intervention entry inside their bounds, leaving at least one to estimate; and
+    ``intervention`` (set for the forward UQ), sampled inputs of the post-intervention
+    entry inside their bounds.
+    """
+    uq = config["uq"]
+    if not uq["enabled"]:
+        return []
+    pre_problems, pre = _uq_entry_problems(config, "pre_model")
+    post_problems, post = _uq_entry_problems(config, "post_model")
+    problems = pre_problems + post_problems
+    if pre is not None:
+        outputs = [o.name for o in pre.scalar_outputs]
+        problems += [
+            f"config field uq.measurements.{name}: not an output of the pre-intervention "
+            f"entry {uq['pre_model']}; its outputs are {outputs}"
+            for name in uq["measurements"] if name not in outputs
+        ]
+        problems += held_input_problems("uq.fixed_inputs", uq["fixed_inputs"], pre,
+                                        uq["pre_model"])
+        sampled = [p.name for p in pre.sampled_inputs]
+        if sampled and set(sampled) <= set(uq["fixed_inputs"]):
+            problems.append(
+                f"config field uq.fixed_inputs: holds every sampled input of entry "
+                f"{uq['pre_model']} ({sampled}), so the inverse UQ would estimate nothing; "
+                f"leave at least one out"
+            )
+    if post is not None:
+        problems += held_input_problems("uq.intervention", uq["intervention"], post,
+                                        uq["post_model"])
+    return problems
+
+
+def sensitivity_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
+    """Problems and warnings of the ``sensitivity`` section of a validated study (none
+    when it is disabled): each ``bar_outputs`` value must be a scalar output of its
+    entry; a key that is no enabled study entry is ignored, with a warning."""
+    sensitivity = config["sensitivity"]
+    if not sensitivity["enabled"]:
+        return [], []
+    problems, warnings = [], []
+    entries = enabled_models(config)
+    for key, output in sensitivity["bar_outputs"].items():
+        if key not in config["models"]:
+            warnings.append(
+                f"config field sensitivity.bar_outputs.{key}: not a study entry (entries are "
+                f"{list(config['models'])}); it is ignored"
+            )
+            continue
+        if key not in entries:
+            continue  # a disabled entry: nothing to plot
+        space = _space(config, key)
+        if space is None:
+            continue
+        outputs = [o.name for o in space.scalar_outputs]
+        if output not in outputs:
+            problems.append(
+                f"config field sensitivity.bar_outputs.{key}: {output!r} is not a scalar "
+                f"output of study entry {key} (model {space.name}); its scalar outputs are "
+                f"{outputs}"
+            )
+    return problems, warnings
+
+
+def _schema_default(*path: str) -> Any:
+    import yaml
+
+    node = yaml.safe_load(SCHEMA_PATH.read_text(encoding="utf-8"))
+    for key in path:
+        node = node["properties"][key]
+    return node.get("default")
+
+
+def inverse_entries(config: dict[str, Any]) -> list[str]:
+    """The study entries whose synthetic inverse check runs: those of ``inverse.models``
+    that are enabled study entries with a metamodel it can use."""
+    if not config["inverse"]["enabled"]:
+        return []
+    entries = enabled_models(config)
+    return [k for k in config["inverse"]["models"]
+            if k in entries and inverse_method(config, k) is not None]
+
+
+def estimated_inputs(entry: dict[str, Any], space: ParameterSpace) -> list[str]:
+    """The inputs the inverse check of an entry estimates, in the order of the space:
+    ``estimate`` of its ``inverse.entries`` settings, default every sampled input not in
+    ``fixed``."""
+    if entry.get("estimate") is not None:
+        chosen = set(entry["estimate"])
+    else:
+        chosen = {p.name for p in space.sampled_inputs} - set(entry.get("fixed", {}))
+    return [p.name for p in space.sampled_inputs if p.name in chosen]
+
+
+def _inverse_entry_problems(
+    key: str, entry: dict[str, Any], space: ParameterSpace
+) -> list[str]:
+    """Problems of ``inverse.entries.<key>``: estimated, fixed and shown inputs."""
+    field = f"inverse.entries.{key}"
+    sampled = [p.name for p in space.sampled_inputs]
+    problems = [
+        f"config field {field}.estimate[{k}]: {name!r} is not a sampled input of study entry "
+        f"{key} (model {space.name}); its sampled inputs are {sampled}"
+        for k, name in enumerate(entry.get("estimate") or []) if name not in sampled
+    ]
+    fixed = entry.get("fixed", {})
+    problems += held_input_problems(f"{field}.fixed", fixed, space, key)
+    both = [n for n in (entry.get("estimate") or []) if n in fixed]
+    if both:
+        problems.append(
+            f"config field {field}.fixed: {both} are also in {field}.estimate; an input is "
+            f"either estimated or held fixed"
+        )
+    estimated = estimated_inputs(entry, space)
+    if not estimated:
+        problems.append(
+            f"config field {field}: estimates no input (every sampled input is held); "
+            f"estimate at least one of {sampled}"
+        )
+    shown = entry.get("shown")
+    if shown is not None and estimated and shown not in estimated:
+        problems.append(
+            f"config field {field}.shown: {shown!r} is not an estimated input of study entry "
+            f"{key}; the estimated inputs are {estimated}"
+        )
+    return problems
+
+
+def inverse_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
+    """Problems and warnings of the ``inverse`` section of a validated study (none when
+    it is disabled).
+
+    Warnings: an entry of ``inverse.models`` that is not an enabled study entry, or has no
+    metamodel the check can use, is skipped; ``test_cases`` above the most test samples an
+    entry can have (its runs x ``split.test_fraction``) is clipped; settings under
+    ``inverse.entries`` of an entry whose check does not run are ignored. Problems: the
+    estimated, fixed and shown inputs of ``inverse.entries``.
+    """
+    from metacirc.sampling import design_size
+
+    inverse = config["inverse"]
+    if not inverse["enabled"]:
+        return [], []
+    problems, warnings = [], []
+    entries = enabled_models(config)
+    running = inverse_entries(config)
+    for k, key in enumerate(inverse["models"]):
+        where = f"config field inverse.models[{k}]: {key!r}"
+        if key not in config["models"]:
+            warnings.append(f"{where} is not a study entry (entries are "
+                            f"{list(config['models'])}); its inverse check is skipped")
+        elif key not in entries:
+            warnings.append(f"{where} has enabled: false; its inverse check is skipped")
+        elif key not in running:
+            space = _space(config, key)
+            signal = space is not None and any(o.size > 1 for o in space.outputs)
+            needs = ("a differentiable signal metamodel such as lstm or nn_signal (its model "
+                     "has a signal output)") if signal else "a differentiable metamodel such as nn"
+            swept = surrogate_methods(config, key)
+            why = "surrogates.enabled is false" if not config["surrogates"]["enabled"] else (
+                f"it sweeps {swept}")
+            warnings.append(f"{where} has no metamodel the inverse check can use: it needs "
+                            f"{needs} and {why}; its inverse check is skipped")
+    fraction = config["split"]["test_fraction"]
+    default_entries = _schema_default("inverse", "entries") or {}
+    for key in running:
+        space = _space(config, key)
+        if space is None:
+            continue
+        settings = model_settings(config, key)
+        runs = design_size(len(space.sampled_inputs), settings.base_samples,
+                           settings.second_order)
+        most = max(1, round(fraction * runs))
+        if inverse["test_cases"] > most:
+            warnings.append(
+                f"config field inverse.test_cases: {inverse['test_cases']} problems, but study "
+                f"entry {key} has at most {most} test samples ({runs} runs x "
+                f"split.test_fraction {fraction:g}, fewer after the filter); its inverse "
+                f"check solves at most {most}"
+            )
+        problems += _inverse_entry_problems(key, inverse["entries"].get(key, {}), space)
+    for key, entry in inverse["entries"].items():
+        if key not in running and entry != default_entries.get(key):
+            warnings.append(
+                f"config field inverse.entries.{key}: study entry {key!r} has no inverse "
+                f"check that runs (those that run: {running}); these settings are ignored"
+            )
+    return problems, warnings
+
+
+def check_applications(config: dict[str, Any]) -> list[str]:
+    """Check the ``sensitivity``, ``inverse``, ``uq``, ``posterior`` and ``identifiability``
+    sections of a validated study
+    against the parameter-space files; return the warnings.
+
+    Raises :class:`ConfigError` listing every problem at once, each naming its config
+    field and what it allows (the style of :func:`metacirc.config.check_models`).
+    """
+    sensitivity, sensitivity_warnings = sensitivity_problems(config)
+    inverse, inverse_warnings = inverse_problems(config)
+    problems = uq_problems(config) + sensitivity + inverse + posterior_problems(config)
+    if problems:
+        raise ConfigError("invalid study configuration:\n  " + "\n  ".join(problems))
+    return sensitivity_warnings + inverse_warnings
+
+
+def posterior_problems(config: dict[str, Any]) -> list[str]:
+    """What in the ``posterior`` and ``identifiability`` sections cannot run, each naming
+    its config field (checked when the workflow is read, before any job)."""
+    problems = []
+    posterior = config["posterior"]
+    if posterior["burn_in"] >= posterior["steps"]:
+        problems.append(f"config field posterior.burn_in: {posterior['burn_in']} must be below "
+                        f"posterior.steps ({posterior['steps']})")
+    uq = config["uq"]
+    if posterior["enabled"] and uq["enabled"] and uq["pre_model"] in config["models"]:
+        space = load_parameter_space(space_file_of(config, uq["pre_model"]))
+        estimated = [p for p in space.sampled_inputs if p.name not in uq["fixed_inputs"]]
+        if posterior["walkers"] < 2 * len(estimated):
+            problems.append(f"config field posterior.walkers: {posterior['walkers']} is below "
+                            f"twice the {len(estimated)} inputs the posterior samples "
+                            f"({2 * len(estimated)}, emcee's minimum)")
+    clinical = config["identifiability"]["clinical"]
+    edges = list(clinical["bands"])
+    if any(b <= a for a, b in itertools.pairwise(edges)):
+        problems.append(f"config field identifiability.clinical.bands: {edges} must ascend")
+    if (config["identifiability"]["enabled"] and clinical["enabled"]
+            and clinical["model"] in config["models"]):
+        space = load_parameter_space(space_file_of(config, clinical["model"]))
+        names = [p.name for p in space.sampled_inputs]
+        for field, wanted in (("held", list(clinical["held"])), ("target", [clinical["target"]])):
+            unknown = [n for n in wanted if n not in names]
+            if unknown:
+                problems.append(f"config field identifiability.clinical.{field}: {unknown} are "
+                                f"not sampled inputs of {clinical['model']}; they are {names}")
+        if clinical["target"] in clinical["held"]:
+            problems.append("config field identifiability.clinical.held: holds the target "
+                            f"{clinical['target']!r}, which is to be estimated")
+    return problems
