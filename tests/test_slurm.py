@@ -11,7 +11,9 @@ of the workflow:
   makes each simulation shard raise;
 - ``site``: the design alone, with an account, a partition and a QoS given on the command
   line as the profile documents;
-- ``local``: ``snakemake --cores 2``, the reference the SLURM outputs must equal.
+- ``local``: ``snakemake --cores 2``, the reference the SLURM outputs must equal;
+- ``user``: a user model (tests/user_models: a program made by a build job, run in its own
+  virtual environment built by a local job), whose shards ask for what its entry says.
 
 The module is skipped only where SLURM cannot be installed or started (no root, no apt-get,
 a daemon refusing to start), with the reason and the daemons' log tails.
@@ -80,6 +82,29 @@ SITE_ARGS = [
 #: integer >= 0) but is too large for the compiled transport code: every sample raises.
 FAILING_OPTIONS = {"recirculation_passes": 10**20}
 
+#: The shard requests of the user-model entry (its simulator: block), and its study: the
+#: toy program of tests/user_models behind a wrapper made by the build step, run by the
+#: interpreter of its own (bare) environment.
+USER_SHARD = {"threads": 2, "mem_mb": 900, "runtime_min": 7}
+USER_STUDY = {
+    **TINY_STUDY,
+    "models": {"toy": {
+        "space_file": "tests/user_models/toy.yaml",
+        "base_samples": 8,
+        "second_order": False,
+        "simulator": {
+            "command": ["{build}/run", "{python}", "tests/user_models/program_csv.py",
+                        "{inputs}", "{outputs}"],
+            "chunk_size": 8,
+            "build": {"command": ["sh", "-c", "printf '#!/bin/sh\\nexec \"$@\"\\n' > "
+                                              "{build}/run && chmod +x {build}/run"]},
+            "environment": {"requirements": "tests/user_models/requirements.txt",
+                            "python": sys.executable},
+            **USER_SHARD,
+        },
+    }},
+}
+
 SUBMITTED = re.compile(
     r"Job \d+ has been submitted with SLURM jobid (\d+) \(log: (\S+?)\)\.?$", re.MULTILINE
 )
@@ -128,8 +153,12 @@ class Run:
         return f"{self.name} run (exit {self.returncode}):\n{self.output[-6000:]}"
 
 
-def _launch(name: str, workdir: Path, study: dict, args: list[str], env: dict) -> Run:
+def _launch(name: str, workdir: Path, study: dict, args: list[str], env: dict,
+            folders: tuple[str, ...] = ()) -> Run:
     _copy_workflow(workdir)
+    for folder in folders:  # what a study needs beyond the workflow (a user model's files)
+        shutil.copytree(REPO / folder, workdir / folder,
+                        ignore=shutil.ignore_patterns("__pycache__"))
     (workdir / "config" / "config.yaml").write_text(yaml.safe_dump(study))
     with (workdir / "snakemake.out").open("w") as out:
         process = subprocess.Popen(
@@ -169,7 +198,7 @@ def cluster() -> Iterator[LocalSlurm]:
 
 @pytest.fixture(scope="module")
 def runs(cluster: LocalSlurm, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
-    """The four runs of the module docstring, launched together and waited for."""
+    """The runs of the module docstring, launched together and waited for."""
     base = tmp_path_factory.mktemp("slurm_runs")
     memory = f"{SHARD_MEMORY[1]} if attempt == 1 else {SHARD_MEMORY[2]}"
     failing = {
@@ -193,6 +222,8 @@ def runs(cluster: LocalSlurm, tmp_path_factory: pytest.TempPathFactory) -> dict[
             cluster.env,
         ),
         _launch("local", base / "local", TINY_STUDY, ["--cores", "2"], dict(os.environ)),
+        _launch("user", base / "user", USER_STUDY, SLURM_ARGS, cluster.env,
+                ("tests/user_models",)),
     ]
     while not all([run.poll() for run in launched]):
         time.sleep(1)
@@ -291,3 +322,28 @@ def test_site_settings_on_the_command_line_reach_sbatch(runs: dict[str, Run], cl
     # without accounting storage SLURM records no QoS; the submission itself must carry it
     [call] = [line for line in run.output.splitlines() if "sbatch call:" in line]
     assert " -A metacirc-site " in call and " -p metacirc " in call and " --qos=high " in call
+
+
+def test_a_user_model_builds_once_and_its_shards_ask_for_what_its_entry_says(
+    runs: dict[str, Run], cluster: LocalSlurm
+):
+    import pandas as pd
+
+    run = runs["user"]
+    assert run.returncode == 0, run.describe()
+    jobs = run.submitted()
+    rules = [rule for _, rule, _ in jobs]
+    assert rules.count("build_simulator") == 1, run.describe()
+    assert "build_environment" not in rules  # a local job: pip may need the internet
+    assert (run.workdir / "results/toy/simulator/env/.built").is_file()
+    shards = [jobid for jobid, rule, _ in jobs if rule == "simulate_shard"]
+    assert len(shards) == 2, run.describe()
+    for jobid in shards:
+        job = cluster.job(jobid)
+        assert job["JobState"] == "COMPLETED", job
+        assert job["MinMemoryNode"] == f"{USER_SHARD['mem_mb']}M", job
+        assert job["TimeLimit"] == f"00:{USER_SHARD['runtime_min']:02d}:00", job
+        assert job["CPUs/Task"] == str(USER_SHARD["threads"]), job
+    dataset = pd.read_parquet(run.workdir / "results/toy/dataset.parquet")
+    assert (dataset["status"] == "ok").all()
+    assert ((dataset["y"] - dataset["a"] - dataset["b"]).abs() < 1e-12).all()

@@ -19,10 +19,8 @@ import time
 import numpy as np
 import pandas as pd
 
-from metacirc.models.base import Model, require_numbers
+from metacirc.models.base import SIMULATION_ERROR, Model, require_numbers
 from metacirc.parameters import ParameterSpaceError
-
-SIMULATION_ERROR = "simulation_error"
 
 log = logging.getLogger(__name__)
 
@@ -83,9 +81,11 @@ def simulate_design(
     """
     if batch_size < 1:
         raise ValueError(f"batch_size must be a positive integer, got {batch_size}")
-    inputs = design.drop(columns=["sample_id"])
+    # indexed by sample_id: a model sees which samples it runs (a user model's program
+    # gets them in its input table), and an error names the sample
+    inputs = design.drop(columns=["sample_id"]).set_axis(design["sample_id"].to_numpy())
     # a value that is no number fails the shard before any batch runs, naming its sample
-    require_numbers(model.space, inputs.set_axis(design["sample_id"].to_numpy()), "sample_id")
+    require_numbers(model.space, inputs, "sample_id")
     parts = []
     start = time.perf_counter()
     for first in range(0, len(design), batch_size):

@@ -1,3 +1,8 @@
+# The study's (or the measured) requests of a simulation shard; a user entry may set its own.
+SHARD_MEM_MB = measured("simulate_shard", "mem_mb", "simulation.mem_mb")
+SHARD_RUNTIME_MIN = measured("simulate_shard", "runtime", "simulation.runtime_min")
+
+
 rule scatter_design:
     input:
         design="results/{model}/design.parquet",
@@ -21,6 +26,8 @@ rule simulate_shard:
     input:
         design="results/{model}/shards/{scatteritem}.design.parquet",
         space=space_file,
+        # a user entry's build and environment (workflow/rules/user_models.smk)
+        simulator=lambda wildcards: user_simulator.shard_needs(CONFIG, wildcards.model),
     output:
         "results/{model}/shards/{scatteritem}.parquet",
     params:
@@ -31,10 +38,15 @@ rule simulate_shard:
         "logs/simulate_shard/{model}/{scatteritem}.log",
     benchmark:
         "benchmarks/rules/simulate_shard/{model}/{scatteritem}.tsv"
-    threads: CONFIG["simulation"]["threads"]
+    # a user entry's simulator.threads / mem_mb / runtime_min win over the study's
+    threads: lambda wildcards: user_simulator.shard_threads(CONFIG, wildcards.model)
     resources:
-        mem_mb=measured("simulate_shard", "mem_mb", "simulation.mem_mb"),
-        runtime=measured("simulate_shard", "runtime", "simulation.runtime_min"),
+        mem_mb=lambda wildcards, attempt: user_simulator.shard_request(
+            CONFIG, wildcards.model, "mem_mb", attempt
+        ) or SHARD_MEM_MB(wildcards, attempt),
+        runtime=lambda wildcards, attempt: user_simulator.shard_request(
+            CONFIG, wildcards.model, "runtime_min", attempt
+        ) or SHARD_RUNTIME_MIN(wildcards, attempt),
     conda:
         CONDA_ENV
     script:

@@ -33,8 +33,13 @@ CALIBRATION_FAILED = "calibration_failed"
 #: Still stiffer than the explicit step resolves at the model's step cap (its reason names
 #: the fastest time constant and the step it would need).
 TOO_STIFF = "too_stiff"
+#: The model raised on the sample (a built-in model's bug, or a user model's callable or
+#: program that failed on it); the reason says how.
+SIMULATION_ERROR = "simulation_error"
+#: A user model's program did not finish within its ``timeout_s``.
+TIMEOUT = "timeout"
 STATUSES = (OK, INVALID_INPUT, NOT_CONVERGED, NON_FINITE, CONSTRAINT_VIOLATED, CALIBRATION_FAILED,
-            TOO_STIFF)
+            TOO_STIFF, SIMULATION_ERROR, TIMEOUT)
 
 
 @dataclass
@@ -134,16 +139,8 @@ class Model(ABC):
         ``ParameterSpaceError`` naming its column and row. The result has the index of
         ``inputs``.
         """
-        require_numbers(self.space, inputs)
-        values = full_inputs(self.space, inputs)
-        n = len(next(iter(values.values())))
-        status, reason = ok_status(n)
-        for p in self.inputs:
-            v = values[p.name]
-            bad = ~np.isfinite(v) | (v < p.low) | (v > p.high)
-            for i in np.flatnonzero(bad & (status == OK)):
-                status[i] = INVALID_INPUT
-                reason[i] = invalid_input_reason(p, float(v[i]))
+        values, status, reason = self.checked_inputs(inputs)
+        n = len(status)
         valid = np.flatnonzero(status == OK)
         columns: dict[str, np.ndarray] = {c: np.full(n, np.nan) for c in self.space.output_columns}
         extra_columns: dict[str, np.ndarray] = {}
@@ -168,6 +165,24 @@ class Model(ABC):
         table["status"] = status.astype(str)
         table["reason"] = reason.astype(str)
         return table
+
+    def checked_inputs(
+        self, inputs: pd.DataFrame
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """Every input of ``inputs`` as a float array (defaults filled in) and a status and
+        reason per row: ``invalid_input`` naming the first input that is NaN or outside its
+        bounds, else ``ok``. A value that is no number at all is a ``ParameterSpaceError``
+        naming its column and row (see :meth:`simulate`)."""
+        require_numbers(self.space, inputs)
+        values = full_inputs(self.space, inputs)
+        status, reason = ok_status(len(next(iter(values.values()))))
+        for p in self.inputs:
+            v = values[p.name]
+            bad = ~np.isfinite(v) | (v < p.low) | (v > p.high)
+            for i in np.flatnonzero(bad & (status == OK)):
+                status[i] = INVALID_INPUT
+                reason[i] = invalid_input_reason(p, float(v[i]))
+        return values, status, reason
 
     @abstractmethod
     def _simulate(self, values: dict[str, np.ndarray]) -> SimulationResult:
