@@ -34,11 +34,14 @@ report: "workflow/report/workflow.rst"
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/sample.smk"
+include: "workflow/rules/user_models.smk"
 include: "workflow/rules/simulate.smk"
 include: "workflow/rules/dataset.smk"
 include: "workflow/rules/surrogates.smk"
 include: "workflow/rules/applications.smk"
 include: "workflow/rules/morris.smk"
+include: "workflow/rules/uncertainty.smk"
+include: "workflow/rules/posterior.smk"
 
 
 # Light jobs run on the submitting machine, not as cluster jobs.

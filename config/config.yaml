@@ -8,6 +8,7 @@ seed: 20240917
 models:
   perfusion:             # Model 3: contrast-agent transport, 200-sample organ signal
     base_samples: 1024   # N (a power of two); (2d+2)N = 20,480 runs with 9 inputs
+    methods: [nn, nn_paper, pce, gp, lstm, nn_signal]   # all but the NN ensemble
   liver:                 # Model 1: portal pressure after partial hepatectomy
     base_samples: 1024   # 38,912 runs with 18 inputs
     options:
@@ -19,7 +20,7 @@ models:
     model: pah           # inverse problem runs on its NN
     variant: pre
     base_samples: 512    # 11,264 runs
-    methods: [nn]
+    methods: [nn, nn_ensemble]   # the ensemble's calibrated std: the posterior's emulator error
 
 sampling:
   base_samples: 1024
@@ -38,7 +39,8 @@ split:
   training_sizes: [100, 200, 500, 1000, 2000, 5000, 10000, 20000]
 
 surrogates:              # metamodels, swept over split.training_sizes
-  methods: [nn, nn_paper, pce, gp, lstm, nn_signal]   # lstm, nn_signal: signal models only
+  methods: [nn, nn_paper, pce, gp, lstm, nn_signal, nn_ensemble]   # lstm, nn_signal: signal
+                         # models only; nn_ensemble (5 NNs, mean and calibrated std): full size only
   threads: 1             # per fit job; two jobs run side by side with --cores 2
   settings: {}           # method -> overrides, e.g. {gp: {max_train: 2000}}
 

@@ -15,6 +15,7 @@ dependencies:
       - absl-py==2.5.1
       - annotated-types==0.8.0
       - argparse-dataclass==2.0.0
+      - arviz==0.23.4
       - astunparse==1.6.3
       - attrs==26.1.0
       - certifi==2026.10.19.post1
@@ -28,6 +29,7 @@ dependencies:
       - dill==0.4.1
       - docutils==0.22.4
       - dpath==2.2.0
+      - emcee==3.1.6
       - fastjsonschema==2.22.3
       - flatbuffers==25.12.19
       - fonttools==4.69.1
@@ -37,6 +39,7 @@ dependencies:
       - google-pasta==0.2.0
       - greenlet==3.5.6
       - grpcio==1.86.0
+      - h5netcdf==1.9.0
       - h5py==3.14.0
       - humanfriendly==10.1
       - idna==3.22
@@ -116,4 +119,6 @@ dependencies:
       - tzdata==2026.6
       - urllib3==2.8.0
       - wrapt==2.5.2
+      - xarray==2026.9.0
+      - xarray-einstats==0.9.1
       - yte==1.9.4

@@ -22,7 +22,7 @@ TINY_FULL = {
         "perfusion": {"base_samples": 16, "second_order": False},
         "pah": {"base_samples": 8, "second_order": False, "methods": ["nn", "pce", "gp"]},
         "pah_pre": {"model": "pah", "variant": "pre", "base_samples": 8,
-                    "second_order": False, "methods": ["nn"]},
+                    "second_order": False, "methods": ["nn", "nn_ensemble"]},
     },
     "simulation": {"shards": 2, "batch_size": 64},
     "split": {"training_sizes": [30]},
@@ -35,11 +35,15 @@ TINY_FULL = {
             "lstm": {"epochs": 10, "max_steps": 40, "steps": 10},
             "pce": {"max_degree": 2},
             "gp": {"max_train": 30},
+            "nn_ensemble": {"members": 2, "epochs": 20, "max_steps": 100},
         },
     },
     "sensitivity": {"nn_base_samples": 128, "bootstrap_resamples": 20},
     "inverse": {"test_cases": 5, "iterations": 100, "starts": 2},
     "uq": {"samples": 32, "reference_problems": 2},
+    "posterior": {"steps": 300, "burn_in": 100, "walkers": 16, "predictive_draws": 8},
+    "identifiability": {"profile_cases": 1, "profile_points": 3, "profile_iterations": 20,
+                        "clinical": {"profile_cases_per_band": 1}},
     "morris": {"enabled": False},
 }
 
@@ -55,14 +59,21 @@ def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
     return result
 
 
-def test_dry_run_of_the_default_study_is_clean(repo):
-    result = _run(["-n", "--quiet", "rules", "--forceall", "--nolock", "--rerun-incomplete"], repo)
+# The default study is planned and linted in a copy of the workflow: what a `make run` of
+# this checkout left (results/, logs/, .snakemake/, a lock of a run still going) and what
+# a test would leave there stay out of each other's way.
+
+
+def test_dry_run_of_the_default_study_is_clean(repo, tmp_path):
+    workdir = _copy_workflow(repo, tmp_path)
+    result = _run(["-n", "--quiet", "rules"], workdir)
     assert "simulate_shard" in result.stdout + result.stderr
 
 
-def test_lint_is_clean(repo):
+def test_lint_is_clean(repo, tmp_path):
+    workdir = _copy_workflow(repo, tmp_path)
     result = subprocess.run(
-        [SNAKEMAKE, "--lint"], cwd=repo, capture_output=True, text=True, timeout=300
+        [SNAKEMAKE, "--lint"], cwd=workdir, capture_output=True, text=True, timeout=300
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "Congratulations" in result.stdout + result.stderr
@@ -170,8 +181,12 @@ def test_tiny_study_runs_every_stage_and_the_metamodels_do_not_depend_on_cores(r
     metrics = pd.read_csv(results / "perfusion" / "assessment" / "metrics.csv")
     assert set(metrics["method"]) == {"nn", "nn_paper", "pce", "gp", "lstm", "nn_signal"}
     for column in ("q2", "max_rel_error", "p99_rel_error", "max_abs_error", "max_range_error",
-                   "rmse", "fit_seconds", "predict_seconds", "signal_rel_l2"):
+                   "rmse", "signal_rel_l2"):
         assert column in metrics.columns
+    # timings live in a file of their own, so that metrics.csv is the same for the same config
+    assert not {"fit_seconds", "predict_seconds"} & set(metrics.columns)
+    timings = pd.read_csv(results / "perfusion" / "assessment" / "timings.csv")
+    assert {"fit_seconds", "predict_seconds"} <= set(timings.columns)
     signal = metrics[metrics["output"] == "concentration"]
     assert set(signal["method"]) == {"lstm", "nn_signal"} and signal["signal_rel_l2"].gt(0).all()
     # the LSTM's scalar features come from its predicted signal
@@ -182,7 +197,12 @@ def test_tiny_study_runs_every_stage_and_the_metamodels_do_not_depend_on_cores(r
                  "perfusion/sensitivity/signal_indices.png", "pah/inverse/errors.tex",
                  "pah/inverse/history.png", "perfusion/inverse/recovered.png",
                  "pah/uq/UQ_inputs.png", "pah/uq/UQ_predictions.pdf", "pah/uq/summary.tex",
-                 "pah/uq/reference_0d.csv"):  # fmt: skip
+                 "pah/uq/reference_0d.csv", "pah/assessment/coverage.csv",
+                 "pah_pre/assessment/coverage.csv", "pah_pre/figures/coverage.png",
+                 "pah_pre/sensitivity/ensemble.csv", "pah/uq/posterior_diagnostics.csv",
+                 "pah/uq/posterior_comparison.csv", "pah/uq/posterior_pairs.png",
+                 "pah/inverse/identifiability.csv", "perfusion/inverse/clinical_bands.csv",
+                 ):  # fmt: skip
         assert (results / path).stat().st_size > 0, path
     sobol = pd.read_csv(results / "pah" / "sensitivity" / "sobol.csv")
     assert set(sobol["source"]) == {"0d", "nn", "pce"}
@@ -200,7 +220,7 @@ def test_tiny_study_runs_every_stage_and_the_metamodels_do_not_depend_on_cores(r
     assert "openturns" in (results / "study" / "software.csv").read_text()
     assert yaml.safe_load((results / "study" / "config.yaml").read_text())["seed"] == 5
     for category in ("Datasets", "Metamodels", "Sensitivity", "Inverse problems", "UQ", "Costs",
-                     "Study"):
+                     "Study", "Uncertainty", "Identifiability"):
         assert f'"{category}"' in report, category
     assert (workdir / "logs" / "fit_surrogates" / "perfusion" / "lstm.log").stat().st_size > 0
     # the same fits with one core: bit-identical predictions

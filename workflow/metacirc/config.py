@@ -34,6 +34,29 @@ def _schema() -> dict[str, Any]:
         return yaml.safe_load(handle)
 
 
+def user_entries(config: dict[str, Any] | None) -> list[str]:
+    """Keys of the study's user-model entries (those with a ``simulator:`` block), in
+    config order; works on a raw or a validated config."""
+    models = (config or {}).get("models") or {}
+    return [key for key, own in models.items()
+            if isinstance(own, dict) and own.get("simulator") is not None]
+
+
+def study_schema(config: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The study schema with its model lists filled in from the catalog
+    (:data:`metacirc.models.catalog.CATALOG`): ``models.<name>.model`` is one of the
+    built-in models, ``morris.model`` one of them or a user-model entry of ``config``."""
+    from metacirc.models.catalog import model_names
+
+    schema = _schema()
+    builtins = model_names()
+    entry = schema["properties"]["models"]["additionalProperties"]["properties"]
+    entry["model"]["enum"] = builtins
+    morris = schema["properties"]["morris"]["properties"]["model"]
+    morris["enum"] = builtins + [k for k in user_entries(config) if k not in builtins]
+    return schema
+
+
 def _fill_defaults(instance: dict[str, Any], schema: dict[str, Any]) -> None:
     """Fill missing properties with their schema defaults, recursively into objects."""
     for key, sub in schema.get("properties", {}).items():
@@ -54,7 +77,7 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
     Raises :class:`ConfigError` naming every offending field and what it allows.
     """
     config = copy.deepcopy(config or {})
-    schema = _schema()
+    schema = study_schema(config)
     validator = jsonschema.Draft202012Validator(schema)
     errors = sorted(validator.iter_errors(config), key=lambda e: list(e.absolute_path))
     if errors:
@@ -162,7 +185,12 @@ def derive_seed(seed: int, *labels: str) -> int:
 
 @dataclass(frozen=True)
 class ModelSettings:
-    """The settled settings of one model of a study."""
+    """The settled settings of one model of a study.
+
+    ``name`` is the model: a built-in model's name, or for a user model (an entry with a
+    ``simulator:`` block) the entry's key. ``simulator`` is that raw block (JSON-able, for
+    rule params), ``None`` for a built-in model.
+    """
 
     name: str
     variant: str | None
@@ -173,16 +201,28 @@ class ModelSettings:
     filter_ranges: dict[str, list[float | None]] = field(default_factory=dict)
     sampling_seed: int = 0
     split_seed: int = 0
+    simulator: dict[str, Any] | None = None
+
+    @property
+    def is_user_model(self) -> bool:
+        """Whether these are the settings of a user model (they have a ``simulator``)."""
+        return self.simulator is not None
 
 
 def model_of(config: dict[str, Any], key: str) -> str:
-    """The model (``perfusion``, ``liver``, ``pah``) of the study entry ``key``.
+    """The model of the study entry ``key``: a built-in model (``perfusion``, ``liver``,
+    ``pah``, ...) or, for a user model, the key itself.
 
     A study may hold one model several times under keys of its own (``pah`` and
     ``pah_pre``, say), each entry naming its model with ``model:``; an entry whose key is
     a model name may leave it out.
     """
     return config["models"].get(key, {}).get("model") or key
+
+
+def is_user_model(config: dict[str, Any], key: str) -> bool:
+    """Whether the study entry ``key`` is a user model (it has a ``simulator:`` block)."""
+    return config["models"].get(key, {}).get("simulator") is not None
 
 
 def model_settings(config: dict[str, Any], name: str) -> ModelSettings:
@@ -201,6 +241,8 @@ def model_settings(config: dict[str, Any], name: str) -> ModelSettings:
         filter_ranges=dict(own.get("filter_ranges", {})),
         sampling_seed=derive_seed(config["seed"], "sampling", name),
         split_seed=derive_seed(config["seed"], "split", name),
+        simulator=copy.deepcopy(own["simulator"]) if own.get("simulator") is not None
+        else None,
     )
 
 
@@ -215,68 +257,130 @@ def space_file_of(config: dict[str, Any], name: str) -> str:
     return own or f"config/models/{model_of(config, name)}.yaml"
 
 
+def variants_of(config: dict[str, Any], key: str) -> tuple[str, ...]:
+    """The variants of study entry ``key``'s model, first the default: a built-in model's
+    catalog line's, ``("default",)`` for a user model (``ValueError`` for an entry that is
+    neither)."""
+    from metacirc.models.catalog import variants_of as builtin_variants
+
+    if is_user_model(config, key):
+        return ("default",)
+    return builtin_variants(model_of(config, key))
+
+
+def _user_entry_problems(config: dict[str, Any], key: str) -> list[str]:
+    """What makes user-model entry ``key`` unusable before its file is read: a ``model:``,
+    a key that is a built-in model's name, a missing ``space_file``."""
+    from metacirc.models.catalog import CATALOG
+
+    own = config["models"][key]
+    where = f"config field models.{key}"
+    problems = []
+    if own.get("model") is not None:
+        problems.append(
+            f"{where}.model: an entry with simulator: is a user model and names no built-in "
+            f"model; remove model: (or simulator:, to run the built-in model "
+            f"{own['model']!r})"
+        )
+    if key in CATALOG:
+        problems.append(
+            f"{where}: {key!r} is a built-in model, so a user model (an entry with "
+            f"simulator:) cannot take its name; give the entry a key of its own (built-in "
+            f"models are {sorted(CATALOG)})"
+        )
+    if not own.get("space_file"):
+        problems.append(
+            f"{where}.space_file: a user model (an entry with simulator:) must name its "
+            f"parameter-space file (a YAML file in the format of config/models/*.yaml, "
+            f"relative to the working directory)"
+        )
+    return problems
+
+
 def check_models(config: dict[str, Any]) -> None:
     """Check what the schema cannot: each entry's model and variant, its parameter-space
-    file against the model's inputs and outputs, its option keys and values, and its
-    filter ranges.
+    file (for a built-in model, against the shipped file's inputs and outputs), its option
+    keys and values, its filter ranges, the time grid of its signals and, for a user
+    model, its ``simulator:`` block.
 
     Reads the parameter-space files only (no model is compiled, no numba function is
     called), so that a misspelt option, a bad option value or a file that does not fit
     its model fails before any job runs. Raises :class:`ConfigError` listing every
     problem, each naming its config field (or file) and what is allowed.
     """
-    from metacirc.models import REGISTRY, VARIANTS
-    from metacirc.models.options import OptionError
+    from metacirc.models.catalog import CATALOG, check_interface
+    from metacirc.models.options import OptionError, settle_space_options
     from metacirc.parameters import ParameterSpaceError, load_parameter_space
 
     errors: list[str] = []
     morris = config["morris"]
     studied = []
     for key in enabled_models(config):
-        if model_of(config, key) in REGISTRY:
+        if is_user_model(config, key):
+            problems = _user_entry_problems(config, key)
+            errors.extend(problems)
+            if not problems:
+                studied.append(key)
+        elif model_of(config, key) in CATALOG:
             studied.append(key)
         else:
             errors.append(
                 f"config field models.{key}.model: {key!r} is not a model name, so the entry "
-                f"must say which model it is; allowed models are {sorted(REGISTRY)}"
+                f"must say which model it is; allowed models are {sorted(CATALOG)} (or give "
+                f"it a simulator: block and a space_file to make it a user model)"
             )
     checks = [
-        (model_of(config, key), model_settings(config, key).variant, f"models.{key}.variant",
-         key)
-        for key in studied
+        (key, model_settings(config, key).variant, f"models.{key}.variant") for key in studied
     ]
     if morris["enabled"]:
         checks += [
-            (morris["model"], variant, f"morris.variants[{k}]", morris["model"])
+            (morris["model"], variant, f"morris.variants[{k}]")
             for k, variant in enumerate(morris["variants"])
         ]
     checked: set[str] = set()
-    for name, variant, field_name, key in checks:
-        allowed = VARIANTS[name]
+    for key, variant, field_name in checks:
+        allowed = variants_of(config, key)
         if variant is not None and variant not in allowed:
             errors.append(
-                f"config field {field_name}: model {name!r} has no variant {variant!r}; "
-                f"allowed variants are {list(allowed)}"
+                f"config field {field_name}: model {model_of(config, key)!r} has no variant "
+                f"{variant!r}; allowed variants are {list(allowed)}"
             )
         if key in checked:
             continue
         checked.add(key)
         settings = model_settings(config, key)
+        user = settings.is_user_model
         own_file = config["models"].get(key, {}).get("space_file")
+        field_of_file = f"config field models.{key}{'.space_file' if own_file else ''}"
         try:
             space = load_parameter_space(space_file_of(config, key))
+            if not user:
+                check_interface(settings.name, space)
         except ParameterSpaceError as error:
-            errors.append(f"config field models.{key}{'.space_file' if own_file else ''}: "
-                          f"{error}")
+            errors.append(f"{field_of_file}: {error}")
             continue
         try:
-            space = space.with_options(settings.options, f"config field models.{key}.options")
+            space = settle_space_options(
+                space, settings.options, f"config field models.{key}.options",
+                builtin=None if user else settings.name,
+            )
         except OptionError as error:
             errors.extend(error.problems)
+        else:
+            for signal in space.signal_outputs:
+                try:
+                    space.signal_times(signal.name)
+                except ParameterSpaceError as error:
+                    errors.append(f"{field_of_file}: {error}")
         try:
             space.with_ranges(settings.filter_ranges)
         except ParameterSpaceError as error:
             errors.append(f"config field models.{key}.filter_ranges: {error}")
+        if user:
+            from metacirc.models.simulator import simulator_problems
+
+            errors.extend(simulator_problems(
+                settings.simulator, f"config field models.{key}.simulator", space))
     if errors:
         raise ConfigError("invalid study configuration:\n  " + "\n  ".join(errors))
 
@@ -296,9 +400,10 @@ def simulation_batch_size(config: dict[str, Any]) -> int:
 
 def surrogate_methods(config: dict[str, Any], name: str) -> list[str]:
     """The metamodel methods swept on model ``name``: those of the study that apply to it
-    (a signal method only on a model with a signal output)."""
-    from metacirc.assessment.sweep import methods_for
+    (a scalar method on a model with scalar outputs, a signal method only on a model with
+    a signal output: an output of size > 1), in the study's order."""
     from metacirc.parameters import load_parameter_space
+    from metacirc.surrogates.registry import methods_for
 
     surrogates = config["surrogates"]
     if not surrogates["enabled"]:
@@ -309,18 +414,47 @@ def surrogate_methods(config: dict[str, Any], name: str) -> list[str]:
 
 
 def check_surrogates(config: dict[str, Any]) -> None:
-    """Check each method's setting overrides against the method's settings (names only)."""
-    from metacirc.surrogates.registry import method_settings
+    """Check each method's setting overrides against the method's settings: their names,
+    types and ranges (the registry's), every problem listed at once."""
+    from metacirc.surrogates.registry import setting_problems
 
+    problems = []
     for method, overrides in config["surrogates"]["settings"].items():
         try:
-            method_settings(method, overrides)
-        except ValueError as error:
-            raise ConfigError(f"config field surrogates.settings.{method}: {error}") from error
+            found = setting_problems(method, overrides)
+        except ValueError as error:  # an unknown method
+            found = [str(error)]
+        problems += [f"config field surrogates.settings.{method}.{line}" for line in found]
+    if problems:
+        raise ConfigError("\n".join(problems))
 
 
-def build_model(settings: ModelSettings):  # -> metacirc.models.Model (lazy import)
-    """The model of ``settings``: its variant, parameter-space file and option overrides."""
+def model_space(settings: ModelSettings):  # -> metacirc.parameters.ParameterSpace
+    """The parameter space of ``settings``' model, its options settled (a built-in model's
+    against its shipped file, a user model's against its own file), without building the
+    model: what a job that plots or reads the space needs (signal time grids, say)."""
+    from metacirc.models.catalog import shipped_space_file
+    from metacirc.models.options import settle_space_options
+    from metacirc.parameters import load_parameter_space
+
+    user = settings.is_user_model
+    path = settings.space_file or shipped_space_file(settings.name)
+    return settle_space_options(
+        load_parameter_space(path), settings.options,
+        f"config field models.{settings.name}.options" if user else None,
+        builtin=None if user else settings.name,
+    )
+
+
+def build_model(settings: ModelSettings, threads: int = 1):  # -> metacirc.models.base.Model
+    """The model of ``settings``: for a built-in model its variant, parameter-space file
+    and option overrides (:func:`metacirc.models.load_model`); for a user model the
+    :class:`metacirc.models.user.UserModel` running its ``simulator`` with ``threads``
+    threads (samples run side by side)."""
+    if settings.is_user_model:
+        from metacirc.models.user import build_user_model
+
+        return build_user_model(settings, threads)
     from metacirc.models import load_model
 
     return load_model(
@@ -332,7 +466,8 @@ def build_model(settings: ModelSettings):  # -> metacirc.models.Model (lazy impo
 
 
 def settings_from_dict(data: dict[str, Any]) -> ModelSettings:
-    """Rebuild :class:`ModelSettings` from its ``dataclasses.asdict`` form (rule params)."""
+    """Rebuild :class:`ModelSettings` from its ``dataclasses.asdict`` form (rule params;
+    the fields a rule leaves out take their defaults)."""
     return ModelSettings(**data)
 
 

@@ -1,9 +1,10 @@
-"""``config/README.md``, rendered from the study schema and the parameter-space files.
+"""``config/README.md``, rendered from the study schema, the model catalog and the
+parameter-space files.
 
 The README is generated, never edited by hand, so that it cannot drift from what the
 workflow checks: ``tests/test_config_docs.py`` fails when the file differs from the text
-rendered here. Regenerate it after changing ``workflow/schemas/config.schema.yaml`` or a
-file of ``config/models/``::
+rendered here. Regenerate it after changing ``workflow/schemas/config.schema.yaml``, the
+catalog (``workflow/metacirc/models/catalog.py``) or a file of ``config/models/``::
 
     python -m metacirc.config_docs config/README.md     # write it (atomically)
     python -m metacirc.config_docs                      # print it
@@ -27,7 +28,6 @@ import yaml
 
 #: The repository root (this file is workflow/metacirc/config_docs.py).
 REPO = Path(__file__).resolve().parents[2]
-SCHEMA_PATH = REPO / "workflow" / "schemas" / "config.schema.yaml"
 MODELS_DIR = REPO / "config" / "models"
 README_PATH = REPO / "config" / "README.md"
 REGENERATE = "python -m metacirc.config_docs config/README.md"
@@ -282,7 +282,9 @@ def _models_section(models_dir: Path) -> list[str]:
         "A model's interface, one YAML file per model, read and checked on load (`low < high`, "
         "default inside, a unit on every entry, unique names; an error names the file, the "
         "entry and the problem). A study entry uses `config/models/<model>.yaml` unless its "
-        "`space_file` names another file. Each file holds:",
+        "`space_file` names another file, which for a built-in model must keep the shipped "
+        "file's input and output names (and each output's kind, signal or scalar); a user "
+        "model's `space_file` is its own. Each file holds:",
         "",
         "- `name`, `title`, `description`: the model it configures;",
         '- `inputs`: every parameter with `name`, `symbol`, `unit` (`"1"` if dimensionless), '
@@ -291,7 +293,12 @@ def _models_section(models_dir: Path) -> list[str]:
         "- `outputs`: every result with `name`, `unit`, `description`, an optional "
         "physiological `range: [low, high]` (null for an open end; the filter keeps runs "
         "inside every range, a study's `filter_ranges` overrides them) and `size` (default "
-        "1; above 1 a signal stored as `size` columns `<name>_000` ...);",
+        "1; above 1 a signal stored as `size` columns `<name>_000` ...); a signal may also "
+        "give its `time` grid (`{start, end, unit}`: `size` equispaced samples, both ends "
+        "included; `start` and `end` are numbers or the names of options), its `features` "
+        "(`peak_time`, `peak`, `area` -> the scalar output of the file each stands for) and "
+        "`examples_input` (the input whose low and high values make its healthy and "
+        "diseased examples in the figures);",
         "- `options`: the model's named settings (numerics, fixed physiology, scenario); a "
         "study's `options` replaces top-level keys of it. The comments in each file explain "
         "every option.",
@@ -301,6 +308,28 @@ def _models_section(models_dir: Path) -> list[str]:
     ]
     for path in files:
         lines += _model_section(path, f"{shown_dir}/{path.name}")
+    return lines
+
+
+def _methods_section() -> list[str]:
+    """One table per metamodel method: its settings, what each allows, its default
+    (metacirc.surrogates.registry, where every setting's type and range are declared)."""
+    from metacirc.surrogates.registry import METHODS, setting_docs
+
+    lines = [
+        "## Metamodel settings (`surrogates.settings.<method>`)",
+        "",
+        "Each method's settings with what they allow and their defaults, from the methods' "
+        "registry (`workflow/metacirc/surrogates/registry.py`); a study overrides any of them "
+        "under `surrogates.settings.<method>`, checked before any job runs.",
+        "",
+    ]
+    for name, method in METHODS.items():
+        lines += [f"### `{name}`: {method.label or name}", "",
+                  "| setting | allowed | default | description |", "|---|---|---|---|"]
+        lines += [f"| `{row['setting']}` | {_one_line(row['type'])} | `{row['default']}` | "
+                  f"{_one_line(row['description'])} |" for row in setting_docs(name)]
+        lines.append("")
     return lines
 
 
@@ -321,6 +350,7 @@ def render_config_readme(schema: dict[str, Any], models_dir: Path) -> str:
         "tiny study that runs in a minute.",
         "",
         *_study_section(schema),
+        *_methods_section(),
         *_models_section(Path(models_dir)),
     ]
     while lines and lines[-1] == "":
@@ -329,9 +359,11 @@ def render_config_readme(schema: dict[str, Any], models_dir: Path) -> str:
 
 
 def render_repository_readme() -> str:
-    """The README for this repository's schema and ``config/models``."""
-    schema = yaml.safe_load(SCHEMA_PATH.read_text())
-    return render_config_readme(schema, MODELS_DIR)
+    """The README for this repository's schema (its model lists filled in from the
+    catalog, :func:`metacirc.config.study_schema`) and ``config/models``."""
+    from metacirc.config import study_schema
+
+    return render_config_readme(study_schema(), MODELS_DIR)
 
 
 def write_atomically(text: str, target: Path) -> None:

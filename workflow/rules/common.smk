@@ -5,6 +5,7 @@ import functools
 from pathlib import Path
 
 from metacirc.cluster_resources import ResourceTable, growing
+from metacirc.study_checks import check_applications, uq_method
 from metacirc.config import (
     ConfigError,
     check_models,
@@ -25,6 +26,8 @@ CONFIG = validate_config(config)
 check_models(CONFIG)
 check_surrogates(CONFIG)
 check_study_runs_something(CONFIG)
+for warning in check_applications(CONFIG):  # sensitivity, inverse, uq (raises on a problem)
+    logger.warning(warning)
 MODELS = enabled_models(CONFIG)
 SWEPT_METHODS = {model: surrogate_methods(CONFIG, model) for model in MODELS}
 CONDA_ENV = "../../envs/metacirc.yaml"
@@ -52,7 +55,7 @@ def measured(rule, resource, study_field=None):
 
 # What every job needs to build its model; rules add the fields they use, so that changing
 # a filter range, say, reruns the filter and not the simulations.
-MODEL_FIELDS = ("name", "variant", "space_file", "options")
+MODEL_FIELDS = ("name", "variant", "space_file", "options", "simulator")
 
 
 scattergather:
@@ -87,7 +90,9 @@ def settings_of(*fields):
         settings = dataclasses.asdict(model_settings(CONFIG, wildcards.model))
         settings["space_file"] = space_file(wildcards)
         keep = set(MODEL_FIELDS) | set(fields)
-        return {key: value for key, value in settings.items() if key in keep}
+        # a built-in model's simulator (None) is left out: its params stay as they were
+        return {key: value for key, value in settings.items()
+                if key in keep and not (key == "simulator" and value is None)}
 
     return params
 
@@ -146,30 +151,40 @@ def assessment_targets(model):
     ]
 
 
-UQ = CONFIG["uq"]
-if UQ["enabled"]:
-    for field in ("pre_model", "post_model"):
-        if UQ[field] not in MODELS or "nn" not in SWEPT_METHODS[UQ[field]]:
-            raise ConfigError(
-                f"config field uq.{field}: {UQ[field]!r} must be a study entry with the nn "
-                f"metamodel; entries are {MODELS} (or set uq.enabled: false)"
-            )
+UQ = CONFIG["uq"]  # checked by check_applications above
 
 
 def has_method(model, method):
+    """Whether the entry sweeps ``method`` (one of the methods that apply to its model)."""
     return method in SWEPT_METHODS.get(model, [])
 
 
+def first_serving(model, **capabilities):
+    """The first of the entry's swept methods with ``capabilities`` (see
+    metacirc.surrogates.registry.methods_serving), or None."""
+    from metacirc.surrogates.registry import methods_serving
+
+    return next(iter(methods_serving(SWEPT_METHODS.get(model, []), **capabilities)), None)
+
+
 def signal_method(model):
-    """The signal metamodel of a model: the LSTM where swept, else the dense signal NN."""
-    for method in ("lstm", "nn_signal"):
-        if has_method(model, method):
-            return method
-    return None
+    """The signal metamodel of a model: its first swept method that predicts the signal
+    and is differentiable (lstm before nn_signal in the default order), else any method
+    that predicts the signal."""
+    return first_serving(model, targets="signal", differentiable=True) or first_serving(
+        model, targets="signal"
+    )
 
 
 def sensitivity_surrogates(wildcards):
-    methods = [m for m in ("nn", "pce") if has_method(wildcards.model, m)]
+    """The metamodels of the Sobol' study: the first swept differentiable scalar metamodel
+    (a network, cheap on a large Saltelli design), every scalar one with analytic indices
+    (PCE), and the signal metamodel."""
+    from metacirc.surrogates.registry import methods_serving
+
+    swept = SWEPT_METHODS.get(wildcards.model, [])
+    sampled = methods_serving(swept, targets="scalars", differentiable=True, analytic_sobol=False)
+    methods = sampled[:1] + methods_serving(swept, targets="scalars", analytic_sobol=True)
     if signal_method(wildcards.model):
         methods.append(signal_method(wildcards.model))
     return [f"results/{wildcards.model}/surrogates/{m}" for m in methods]
@@ -195,7 +210,23 @@ def sensitivity_params(wildcards):
 
 
 def inverse_method(model):
-    return signal_method(model) if model_has_signal(model) else ("nn" if has_method(model, "nn") else None)
+    """The metamodel of the inverse check: the first swept differentiable method that
+    predicts the model's signal (a model with an output of size > 1) or its scalars."""
+    targets = "signal" if model_has_signal(model) else "scalars"
+    return first_serving(model, targets=targets, differentiable=True)
+
+
+def uq_surrogate(role):
+    """Input function: the metamodel folder the UQ loads for ``uq.<role>`` (nn where swept)."""
+    return lambda wildcards: f"results/{UQ[role]}/surrogates/{uq_method(CONFIG, UQ[role])}"
+
+
+def inverse_options(wildcards):
+    """Rule params: the inverse section (less other entries' settings), the entry's own
+    estimate/fixed/shown settings and the job's seed."""
+    inverse = {k: v for k, v in CONFIG["inverse"].items() if k != "entries"}
+    return {**inverse, "entry": CONFIG["inverse"]["entries"].get(wildcards.model, {}),
+            "seed": derive_seed(CONFIG["seed"], "inverse", wildcards.model)}
 
 
 def inverse_surrogate(wildcards):
@@ -247,6 +278,7 @@ def cost_entries(wildcards=None):
     """What the cost tables read for each study entry (paths relative to the work dir)."""
     from metacirc.config import model_of
     from metacirc.parameters import load_parameter_space
+    from metacirc.study_checks import estimated_inputs
 
     entries = {}
     for model in MODELS:
@@ -256,7 +288,8 @@ def cost_entries(wildcards=None):
             "metrics": bool(SWEPT_METHODS[model]),
             "sensitivity": bool(SWEPT_METHODS[model]) and CONFIG["sensitivity"]["enabled"],
             "inverse": model in inverse_entries(),
-            "estimated_inputs": len(space.sampled_inputs),
+            "estimated_inputs": len(estimated_inputs(
+                CONFIG["inverse"]["entries"].get(model, {}), space)),
         }
     return {"entries": entries, "uq": UQ["enabled"]}
 
@@ -266,7 +299,7 @@ def cost_inputs(wildcards):
     for model, entry in cost_entries()["entries"].items():
         inputs[f"{model}_status"] = f"results/{model}/status_counts.csv"
         if entry["metrics"]:
-            inputs[f"{model}_metrics"] = f"results/{model}/assessment/metrics.csv"
+            inputs[f"{model}_timings"] = f"results/{model}/assessment/timings.csv"
         if entry["sensitivity"]:
             inputs[f"{model}_sensitivity"] = f"results/{model}/sensitivity/blocks.json"
         if entry["inverse"]:
@@ -297,4 +330,6 @@ def all_targets():
     targets += [t for model in MODELS for t in assessment_targets(model)]
     targets += ["results/costs/cost.csv", "results/costs/cost_models.csv"]
     targets += ["results/study/config.yaml", "results/study/software.csv"]
+    targets += uncertainty_targets()  # workflow/rules/uncertainty.smk
+    targets += posterior_targets()  # workflow/rules/posterior.smk
     return targets + application_targets() + morris_targets()

@@ -14,7 +14,10 @@ properties:
     type: object
     description: >
       The models of the study, by name, each with its own settings (base_samples and
-      second_order default to those of `sampling`).
+      second_order default to those of `sampling`). An entry runs a built-in model (its
+      key or `model:` names one of the catalog, workflow/metacirc/models/catalog.py) or,
+      with a `simulator:` block, a user model: the entry's own simulator on the inputs and
+      outputs of its `space_file` (required; its key must not be a built-in model's name).
     propertyNames:
       pattern: "^[a-z][a-z0-9_]*$"
     minProperties: 1
@@ -27,16 +30,22 @@ properties:
           type: boolean
           default: true
         model:
-          enum: [perfusion, liver, pah]
+          type: string
           description: >
-            The model of this entry; may be left out when the key is the model's name. A
-            study can hold one model twice under two keys (pah and pah_pre, say).
+            The built-in model of this entry (one of the catalog's, filled in at
+            validation); may be left out when the key is the model's name. A study can hold
+            one model twice under two keys (pah and pah_pre, say). Not with `simulator:`.
         variant:
           type: [string, "null"]
-          description: Model variant (pah - post or pre); null for the model's default.
+          description: >
+            Model variant (pah - post or pre, the catalog's variants); null for the model's
+            default. A user model has only `default`.
         space_file:
           type: [string, "null"]
-          description: Parameter-space file; default config/models/<model>.yaml.
+          description: >
+            Parameter-space file, relative to the working directory; default
+            config/models/<model>.yaml. For a built-in model it must have the inputs and
+            outputs of the shipped file (each output the same kind, signal or scalar).
         options:
           type: object
           description: >
@@ -52,7 +61,7 @@ properties:
           type: array
           uniqueItems: true
           items:
-            enum: [nn, nn_paper, pce, gp, lstm, nn_signal]
+            enum: [nn, nn_paper, pce, gp, lstm, nn_signal, nn_ensemble]
           description: This entry's metamodel methods; default surrogates.methods.
         filter_ranges:
           type: object
@@ -63,6 +72,86 @@ properties:
             maxItems: 2
             items:
               type: [number, "null"]
+        simulator:
+          type: object
+          additionalProperties: false
+          description: >
+            Makes the entry a user model run by its own simulator: exactly one of
+            `callable` (a Python function, or a Model subclass) and `command` (a program
+            that reads the input table {inputs} and writes the output table {outputs}).
+            Checked at `snakemake -n`, naming the field.
+          properties:
+            callable:
+              type: string
+              description: >
+                "path/to/file.py:function" or "package.module:function" (paths relative to
+                the working directory).
+            batched:
+              type: boolean
+              description: >
+                Callable only. true (default): a DataFrame of inputs -> a DataFrame of
+                outputs (optional status, reason); false: dict input -> float to dict
+                output -> float (a list for a signal), one sample per call.
+            command:
+              type: array
+              minItems: 1
+              items:
+                type: string
+              description: >
+                The program and its arguments; placeholders {inputs}, {outputs}, {build},
+                {python}, {workdir}.
+            format:
+              enum: [csv, parquet]
+              description: Command only. Format of the {inputs} and {outputs} tables (default csv).
+            timeout_s:
+              type: number
+              exclusiveMinimum: 0
+              description: Command only. Seconds one program call may take (default 600).
+            chunk_size:
+              type: integer
+              minimum: 0
+              description: Command only. Rows per program call; 0 (default) the whole shard in one call.
+            build:
+              type: object
+              additionalProperties: false
+              required: [command]
+              description: Compile the program once (rule build_simulator) before any simulation.
+              properties:
+                command:
+                  type: array
+                  minItems: 1
+                  items:
+                    type: string
+                  description: The build command; placeholders as in `command`.
+                sources:
+                  type: array
+                  items:
+                    type: string
+                  description: Files whose change rebuilds the program.
+            environment:
+              type: object
+              additionalProperties: false
+              required: [requirements]
+              description: The simulator's own virtual environment (rule build_environment).
+              properties:
+                requirements:
+                  type: string
+                  description: Its pip requirements (or lock) file.
+                python:
+                  type: string
+                  description: Interpreter that creates the environment (default python3).
+            threads:
+              type: integer
+              minimum: 1
+              description: Threads of each of the entry's simulation shards (default simulation.threads).
+            mem_mb:
+              type: integer
+              minimum: 1
+              description: Memory of each of the entry's simulation shards, MB.
+            runtime_min:
+              type: integer
+              minimum: 1
+              description: Wall time of each of the entry's simulation shards, minutes.
   sampling:
     type: object
     additionalProperties: false
@@ -160,22 +249,25 @@ properties:
         type: array
         uniqueItems: true
         items:
-          enum: [nn, nn_paper, pce, gp, lstm, nn_signal]
+          enum: [nn, nn_paper, pce, gp, lstm, nn_signal, nn_ensemble]
         default: [nn, nn_paper, pce, gp, lstm, nn_signal]
         description: >
-          Methods to sweep. nn, nn_paper, pce and gp predict a model's scalar outputs;
+          Methods to sweep. nn, nn_paper, pce, gp and nn_ensemble (five NNs: mean and a
+          calibrated spread, fitted at the full training size only) predict a model's scalar outputs;
           lstm and nn_signal predict its signal (Model 3's concentration) and apply only to
           models that have one.
       settings:
         type: object
         default: {}
         propertyNames:
-          enum: [nn, nn_paper, pce, gp, lstm, nn_signal]
+          enum: [nn, nn_paper, pce, gp, lstm, nn_signal, nn_ensemble]
         additionalProperties:
           type: object
         description: >
-          Overrides of a method's settings, method -> {setting: value}; the settings and
-          their defaults are in workflow/metacirc/surrogates/registry.py.
+          Overrides of a method's settings, method -> {setting: value}. Every setting's
+          type, allowed range and default are those of its method's entry in
+          workflow/metacirc/surrogates/registry.py (listed in config/README.md); a wrong
+          name, type or value fails `snakemake -n`, every problem named at once.
       threads:
         type: integer
         minimum: 1
@@ -226,7 +318,10 @@ properties:
         default: {}
         additionalProperties:
           type: string
-        description: Study entry -> the output of its bar chart (default its first output).
+        description: >
+          Study entry -> the scalar output of its bar chart (default its first output). An
+          output the entry does not have fails `snakemake -n`, naming it; a key that is no
+          study entry is ignored with a warning.
   inverse:
     type: object
     additionalProperties: false
@@ -244,11 +339,54 @@ properties:
         items:
           type: string
         default: [pah, perfusion]
-        description: Study entries whose synthetic inverse check runs (others are skipped).
+        description: >
+          Study entries whose synthetic inverse check runs. An entry that is not an enabled
+          study entry, or sweeps no metamodel the check can use (nn; lstm or nn_signal for
+          a model with a signal output), is skipped with a warning at `snakemake -n`.
+      entries:
+        type: object
+        default: {perfusion: {shown: stenosis_area_reduction}}
+        propertyNames:
+          pattern: "^[a-z][a-z0-9_]*$"
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          properties:
+            estimate:
+              type: array
+              minItems: 1
+              uniqueItems: true
+              items:
+                type: string
+              description: >
+                The sampled inputs estimated; default every sampled input not in `fixed`.
+                An input not estimated is held at each test sample's own value (known, as
+                if measured) unless `fixed` gives it a value.
+            fixed:
+              type: object
+              additionalProperties:
+                type: number
+              description: >
+                Sampled inputs held at a given value (input name -> value in its unit,
+                inside its bounds) instead of being estimated.
+            shown:
+              type: string
+              description: >
+                The estimated input of the recovered-against-true figure; default the one
+                recovered best (lowest mean error).
+        description: >
+          Study entry -> what its inverse check estimates, holds and shows. Default:
+          Model 3's figure shows the stenosis area reduction, every sampled input of every
+          entry is estimated. Unknown inputs, values outside their bounds and a shown
+          input that is not estimated fail `snakemake -n`, naming the field.
       test_cases:
         type: integer
         minimum: 1
         default: 200
+        description: >
+          Test samples solved per entry (the first ones of its test set); more than its
+          test set holds is clipped, with a warning at `snakemake -n` when it exceeds the
+          entry's runs x split.test_fraction and a line in the job's log.
       starts:
         type: integer
         minimum: 1
@@ -285,11 +423,16 @@ properties:
       pre_model:
         type: string
         default: pah_pre
-        description: Study entry of the pre-intervention model (no shunt).
+        description: >
+          Study entry of the pre-intervention model: model pah, variant pre (no shunt), with
+          a differentiable metamodel of its scalar outputs (nn, else nn_paper) among its
+          methods.
       post_model:
         type: string
         default: pah
-        description: Study entry of the post-intervention model (shunt).
+        description: >
+          Study entry of the post-intervention model: model pah, variant post (shunt), with
+          a differentiable metamodel of its scalar outputs (nn, else nn_paper).
       samples:
         type: integer
         minimum: 2
@@ -317,19 +460,26 @@ properties:
           pa_systolic_pressure: {value: 112, relative_error: 0.025}
           lv_stroke_volume: {value: 51, relative_error: 0.08}
           rv_stroke_volume: {value: 51, relative_error: 0.08}
-        description: The patient's measurements (outputs of the model) and their uniform relative errors (paper, Table patdata).
+        description: >
+          The patient's measurements (scalar outputs of the pre-intervention entry) and
+          their uniform relative errors (paper, Table patdata).
       fixed_inputs:
         type: object
         additionalProperties:
           type: number
         default: {shunt_diameter: 7.6, shunt_loss_coefficient: 3.0}
-        description: Inputs held fixed in the inverse UQ (the pre-intervention model ignores the shunt's geometry).
+        description: >
+          Inputs held fixed in the inverse UQ (the pre-intervention model ignores the
+          shunt's geometry): sampled inputs of the pre-intervention entry, each value inside
+          its bounds; at least one sampled input must be left to estimate.
       intervention:
         type: object
         additionalProperties:
           type: number
         default: {shunt_diameter: 10.0, shunt_loss_coefficient: 3.0}
-        description: Inputs set for the forward UQ (the shunt; D = 1.0 cm, k = 3.0).
+        description: >
+          Inputs set for the forward UQ (the shunt; D = 1.0 cm, k = 3.0): sampled inputs of
+          the post-intervention entry, each value inside its bounds.
       reference_problems:
         type: integer
         minimum: 0
@@ -349,8 +499,11 @@ properties:
         type: boolean
         default: true
       model:
-        enum: [perfusion, liver, pah]
+        type: string
         default: pah
+        description: >
+          The model screened: a built-in model (one of the catalog's, filled in at
+          validation) or the key of a user-model entry.
       variants:
         type: array
         items:
@@ -375,6 +528,201 @@ properties:
         type: [integer, "null"]
         default: null
         description: Seed of the Morris design; null derives one from the master seed.
+  posterior:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      Bayesian posterior of the PAH patient (the UQ's measurements, pre-intervention
+      entry): uniform priors on the bounds of the inputs the UQ estimates, a likelihood of
+      the measurement errors plus the emulator's own predictive variance, sampled by emcee
+      with the log-probability of all walkers one batch through the network; R-hat and ESS
+      by ArviZ; the posterior predictive of the shunt's outcomes through the
+      post-intervention NN and the 0D model beside the two-step Monte Carlo of `uq`. Runs
+      when `uq` is enabled.
+    properties:
+      enabled:
+        type: boolean
+        default: true
+      likelihood:
+        enum: [gaussian, uniform]
+        default: gaussian
+        description: >
+          gaussian: independent normal errors whose standard deviation is the half-width
+          (relative error x value) of each measurement of `uq.measurements`, widened in
+          quadrature by the emulator's predictive sd; uniform: the paper's box (the
+          half-widths, widened the same way), flat inside.
+      emulator_variance:
+        type: boolean
+        default: true
+        description: >
+          Add the predictive variance of the pre-intervention entry's nn_ensemble (where the
+          entry sweeps it) to the likelihood's; without an ensemble the single NN is used
+          with zero emulator variance.
+      walkers:
+        type: integer
+        minimum: 4
+        default: 64
+        description: emcee walkers (at least twice the estimated inputs); all are one batch through the network.
+      steps:
+        type: integer
+        minimum: 10
+        default: 16000
+        description: >
+          Steps of every walker. The default gives R-hat <= 1.01 at an autocorrelation time
+          of about 100 steps (R-hat − 1 is about tau / kept steps).
+      burn_in:
+        type: integer
+        minimum: 0
+        default: 1000
+        description: Steps dropped at the start of every walker (less than `steps`).
+      start:
+        enum: [two_step, map]
+        default: two_step
+        description: >
+          Where the walkers start: two_step, at random estimates of the two-step Monte
+          Carlo (close to the posterior already, so the burn-in is short); map, in a small
+          ball around the maximum a posteriori estimate.
+      moves:
+        enum: [de, stretch]
+        default: de
+        description: >
+          emcee's proposals: de (80 % differential evolution, 20 % DE snooker; shorter
+          autocorrelation on the curved ridges of this posterior) or stretch (emcee's
+          default).
+      thin:
+        type: integer
+        minimum: 1
+        default: 20
+        description: Keep every thin-th step of the kept chain as a draw.
+      predictive_draws:
+        type: integer
+        minimum: 2
+        default: 256
+        description: Posterior draws (evenly spaced over the thinned draws) run on the post-intervention NN and the 0D model.
+      r_hat_max:
+        type: number
+        exclusiveMinimum: 1
+        default: 1.01
+      ess_min:
+        type: number
+        minimum: 1
+        default: 400
+        description: A parameter counts as converged with R-hat <= r_hat_max and bulk ESS >= ess_min.
+      threads:
+        type: integer
+        minimum: 1
+        maximum: 256
+        default: 2
+  identifiability:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      Which inputs the data determine: Fisher information from the network's Jacobian
+      (inputs scaled to their ranges, outputs to their measurement errors) at every
+      synthetic inverse case and at the patient's MAP estimate, profile likelihoods (one
+      input on a grid, the others re-optimised by the batched Adam of `inverse`, all
+      profiles one batch), and Model 3's clinical inverse problem.
+    properties:
+      enabled:
+        type: boolean
+        default: true
+      models:
+        type: array
+        items:
+          type: string
+        default: [pah, perfusion]
+        description: >
+          Study entries analysed (those of `inverse.models` whose inverse check runs; others
+          are skipped).
+      cases:
+        type: integer
+        minimum: 1
+        default: 200
+        description: Test samples whose Fisher information is computed (the first ones, as the inverse check's).
+      profile_cases:
+        type: integer
+        minimum: 1
+        default: 6
+        description: The first test samples whose every input is profiled.
+      profile_points:
+        type: integer
+        minimum: 3
+        default: 11
+        description: Grid values of each profiled input, evenly spaced over its range.
+      profile_starts:
+        type: integer
+        minimum: 1
+        default: 2
+      profile_iterations:
+        type: integer
+        minimum: 1
+        default: 300
+        description: Adam iterations of the profiles' re-optimisation (the stopping rule of `inverse` also applies).
+      relative_error:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.05
+        description: >
+          Measurement error (sd as a fraction of the value) of a scalar output not in
+          `uq.measurements` (those keep their relative error).
+      signal_relative_error:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.02
+        description: Measurement error of every sample of a signal output, as a fraction of the case's peak.
+      identifiable_width:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 100
+        default: 50
+        description: An input is identifiable when its profile's 95 % interval spans at most this % of its range (median over the profiled cases).
+      clinical:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: >
+          Model 3's clinical inverse problem: inputs measured in the clinic are held at
+          measured values (the truth with a uniform relative error), the others estimated
+          from the concentration signal; the target's error by severity band beside the
+          all-inputs-free inverse check.
+        properties:
+          enabled:
+            type: boolean
+            default: true
+          model:
+            type: string
+            default: perfusion
+            description: Study entry (an entry of `inverse.models` with a signal output).
+          target:
+            type: string
+            default: stenosis_area_reduction
+          held:
+            type: object
+            additionalProperties:
+              type: number
+              minimum: 0
+              exclusiveMaximum: 1
+            default: {heart_rate: 0.05, mean_arterial_pressure: 0.05, body_weight: 0.02,
+                      cardiac_output: 0.10}
+            description: Held input -> relative error of its measurement (uniform half-width).
+          bands:
+            type: array
+            minItems: 2
+            items:
+              type: number
+            default: [0.0, 0.3, 0.6, 0.9]
+            description: Edges of the severity bands of the target (ascending).
+          profile_cases_per_band:
+            type: integer
+            minimum: 1
+            default: 4
+          starts:
+            type: integer
+            minimum: 1
+            default: 2
+            description: Random starts of each clinical inverse problem (the other solver settings are those of `inverse`).
 $defs:
   base_samples:
     description: Base sample size N of the Saltelli design, a power of two.

@@ -1,0 +1,146 @@
+# Bayesian posterior of the PAH patient (emcee, ArviZ), identifiability (Fisher
+# information, profile likelihoods) of the inverse entries, and Model 3's clinical inverse.
+
+
+include: "posterior_common.smk"
+
+
+rule patient_posterior:
+    input:
+        pre_surrogate=uq_surrogate("pre_model"),
+        emulator=posterior_emulator,
+        post_surrogate=uq_surrogate("post_model"),
+        pre_space=space_file_of(CONFIG, UQ["pre_model"]),
+        post_space=space_file_of(CONFIG, UQ["post_model"]),
+        two_step_predictions=f"results/{UQ['post_model']}/uq/predictions.parquet",
+        two_step_estimates=f"results/{UQ['post_model']}/uq/estimates.csv",
+    output:
+        draws=f"results/{UQ['post_model']}/uq/posterior_draws.csv",
+        diagnostics=posterior_report("posterior_diagnostics.csv", "posterior_diagnostics.rst",
+                                     "Uncertainty", {"table": "posterior R-hat and ESS"}),
+        predictive=f"results/{UQ['post_model']}/uq/posterior_predictive.csv",
+        comparison=posterior_report("posterior_comparison.csv", "posterior_comparison.rst",
+                                    "Uncertainty", {"table": "posterior vs two-step MC"}),
+        fisher=f"results/{UQ['post_model']}/uq/posterior_fisher.csv",
+        identifiability=posterior_report("posterior_identifiability.csv",
+                                         "identifiability_patient.rst", "Identifiability",
+                                         {"table": "patient (MAP)"}),
+        timing=f"results/{UQ['post_model']}/uq/posterior_timing.json",
+        pairs=posterior_report("posterior_pairs.png", "posterior_pairs.rst", "Uncertainty",
+                               {"figure": "posterior pair plot"}),
+        predictive_figure=posterior_report("posterior_predictive.png",
+                                           "posterior_predictive.rst", "Uncertainty",
+                                           {"figure": "posterior predictive vs two-step MC"}),
+        profiles=posterior_report("posterior_profiles.png", "identifiability_patient.rst",
+                                  "Identifiability", {"figure": "patient profiles (MAP)"}),
+        pdfs=[f"results/{UQ['post_model']}/uq/posterior_{name}.pdf"
+              for name in ("pairs", "predictive", "profiles")],
+    params:
+        pre=lambda wildcards: dataclasses.asdict(model_settings(CONFIG, UQ["pre_model"])),
+        post=lambda wildcards: dataclasses.asdict(model_settings(CONFIG, UQ["post_model"])),
+        uq=UQ,
+        posterior=POSTERIOR,
+        identifiability=IDENTIFIABILITY,
+        solver=INVERSE_SOLVER,
+        seed=derive_seed(CONFIG["seed"], "posterior"),
+    log:
+        "logs/patient_posterior/posterior.log",
+    benchmark:
+        "benchmarks/rules/patient_posterior/posterior.tsv"
+    threads: POSTERIOR["threads"]
+    resources:
+        mem_mb=measured("patient_posterior", "mem_mb"),
+        runtime=measured("patient_posterior", "runtime"),
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/patient_posterior.py"
+
+
+rule identifiability:
+    input:
+        train="results/{model}/split/train.parquet",
+        test="results/{model}/split/test.parquet",
+        space=space_file,
+        surrogate=inverse_surrogate,
+    output:
+        table=report(
+            "results/{model}/inverse/identifiability.csv",
+            caption="../report/identifiability.rst",
+            category="Identifiability",
+            subcategory="{model}",
+            labels={"model": "{model}", "table": "identifiable inputs"},
+        ),
+        fisher="results/{model}/inverse/fisher.csv",
+        profiles="results/{model}/inverse/profiles.csv",
+        timing="results/{model}/inverse/identifiability_timing.json",
+        figure=report(
+            "results/{model}/inverse/profiles.png",
+            caption="../report/identifiability_profiles.rst",
+            category="Identifiability",
+            subcategory="{model}",
+            labels={"model": "{model}", "figure": "profile likelihoods"},
+        ),
+        pdf="results/{model}/inverse/profiles.pdf",
+    params:
+        uq=UQ,
+        identifiability=IDENTIFIABILITY,
+        solver=INVERSE_SOLVER,
+        seed=lambda wildcards: derive_seed(CONFIG["seed"], "identifiability", wildcards.model),
+    log:
+        "logs/identifiability/{model}.log",
+    benchmark:
+        "benchmarks/rules/identifiability/{model}.tsv"
+    threads: CONFIG["surrogates"]["threads"]
+    resources:
+        mem_mb=measured("identifiability", "mem_mb"),
+        runtime=measured("identifiability", "runtime"),
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/identifiability.py"
+
+
+rule clinical_inverse:
+    input:
+        train="results/{model}/split/train.parquet",
+        test="results/{model}/split/test.parquet",
+        space=space_file,
+        surrogate=inverse_surrogate,
+        free_estimates="results/{model}/inverse/estimates.csv",
+    output:
+        bands=report(
+            "results/{model}/inverse/clinical_bands.csv",
+            caption="../report/clinical_bands.rst",
+            category="Identifiability",
+            subcategory="{model}",
+            labels={"model": "{model}", "table": "clinical inverse: error by severity"},
+        ),
+        estimates="results/{model}/inverse/clinical_estimates.csv",
+        profiles="results/{model}/inverse/clinical_profiles.csv",
+        timing="results/{model}/inverse/clinical_timing.json",
+        figure=report(
+            "results/{model}/inverse/clinical_profiles.png",
+            caption="../report/clinical_profiles.rst",
+            category="Identifiability",
+            subcategory="{model}",
+            labels={"model": "{model}", "figure": "clinical stenosis profiles"},
+        ),
+        pdf="results/{model}/inverse/clinical_profiles.pdf",
+    params:
+        uq=UQ,
+        identifiability=IDENTIFIABILITY,
+        solver=INVERSE_SOLVER,
+        seed=lambda wildcards: derive_seed(CONFIG["seed"], "clinical_inverse", wildcards.model),
+    log:
+        "logs/clinical_inverse/{model}.log",
+    benchmark:
+        "benchmarks/rules/clinical_inverse/{model}.tsv"
+    threads: CONFIG["surrogates"]["threads"]
+    resources:
+        mem_mb=measured("clinical_inverse", "mem_mb"),
+        runtime=measured("clinical_inverse", "runtime"),
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/clinical_inverse.py"

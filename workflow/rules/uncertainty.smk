@@ -1,0 +1,81 @@
+# Emulator uncertainty: coverage of the predictive intervals (NN ensemble, GP) on the test
+# set before and after calibration, and Sobol' indices with the NN ensemble's spread.
+
+
+include: "uncertainty_common.smk"
+
+
+rule assess_coverage:
+    input:
+        train="results/{model}/split/train.parquet",
+        test="results/{model}/split/test.parquet",
+        surrogates=std_surrogates,
+    output:
+        table=report(
+            "results/{model}/assessment/coverage.csv",
+            caption=f"{CAPTIONS}/coverage.rst",
+            category="Uncertainty",
+            subcategory="{model}",
+            labels=std_labels("coverage (CSV)"),
+        ),
+        summary="results/{model}/assessment/coverage_summary.csv",
+        figure=report(
+            "results/{model}/figures/coverage.png",
+            caption=f"{CAPTIONS}/coverage.rst",
+            category="Uncertainty",
+            subcategory="{model}",
+            labels=std_labels("reliability diagram"),
+        ),
+        pdf="results/{model}/figures/coverage.pdf",
+    log:
+        "logs/assess_coverage/{model}.log",
+    benchmark:
+        "benchmarks/rules/assess_coverage/{model}.tsv"
+    threads: 1
+    resources:
+        mem_mb=grow(3000),
+        runtime=grow(20),
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/assess_coverage.py"
+
+
+rule ensemble_sensitivity:
+    input:
+        sobol="results/{model}/sensitivity/sobol.csv",
+        blocks="results/{model}/sensitivity/blocks.json",
+        ensemble="results/{model}/surrogates/nn_ensemble",
+        space=space_file,
+    output:
+        table=report(
+            "results/{model}/sensitivity/ensemble.csv",
+            caption=f"{CAPTIONS}/sobol_ensemble.rst",
+            category="Uncertainty",
+            subcategory="{model}",
+            labels={"model": "{model}", "figure": "ensemble Sobol' (CSV)", "method": "nn_ensemble"},
+        ),
+        summary="results/{model}/sensitivity/ensemble.json",
+        figure=report(
+            "results/{model}/sensitivity/ensemble.png",
+            caption=f"{CAPTIONS}/sobol_ensemble.rst",
+            category="Uncertainty",
+            subcategory="{model}",
+            labels={"model": "{model}", "figure": "ensemble Sobol' vs 0D", "method": "nn_ensemble"},
+        ),
+        pdf="results/{model}/sensitivity/ensemble.pdf",
+    params:
+        settings=settings_of(),
+        sensitivity=sensitivity_params,
+    log:
+        "logs/ensemble_sensitivity/{model}.log",
+    benchmark:
+        "benchmarks/rules/ensemble_sensitivity/{model}.tsv"
+    threads: 1
+    resources:
+        mem_mb=grow(4000),
+        runtime=grow(30),
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/ensemble_sensitivity.py"

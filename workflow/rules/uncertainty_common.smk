@@ -1,0 +1,39 @@
+# Helpers of workflow/rules/uncertainty.smk: the metamodels with a predictive std, the
+# report labels and the final targets (kept apart from the rules, as --lint asks).
+
+
+def std_methods(model):
+    """The entry's swept scalar metamodels with a predictive std (registry: predicts_std)."""
+    from metacirc.surrogates.registry import methods_serving
+
+    return methods_serving(SWEPT_METHODS.get(model, []), targets="scalars", predicts_std=True)
+
+
+def std_surrogates(wildcards):
+    return [f"results/{wildcards.model}/surrogates/{m}" for m in std_methods(wildcards.model)]
+
+
+def std_labels(figure):
+    """Report labels of an uncertainty result: the entry, the methods shown, the figure."""
+    return lambda wildcards: {"model": wildcards.model, "figure": figure,
+                              "method": ", ".join(std_methods(wildcards.model))}
+
+
+def ensemble_entries():
+    """Entries whose ensemble Sobol' study runs: the NN ensemble swept, sensitivity on."""
+    if not CONFIG["sensitivity"]["enabled"]:
+        return []
+    return [model for model in MODELS if has_method(model, "nn_ensemble")]
+
+
+def uncertainty_targets():
+    targets = []
+    for model in MODELS:
+        if std_methods(model):
+            targets += [f"results/{model}/assessment/coverage.csv",
+                        f"results/{model}/assessment/coverage_summary.csv",
+                        f"results/{model}/figures/coverage.png",
+                        f"results/{model}/figures/coverage.pdf"]
+    for model in ensemble_entries():
+        targets += [f"results/{model}/sensitivity/ensemble.{ext}" for ext in ("csv", "json", "png")]
+    return targets

@@ -1,0 +1,41 @@
+"""Rule clinical_inverse: Model 3's stenosis from the concentration signal with the
+clinically measured inputs held at measured values; the error by severity band beside the
+all-inputs-free inverse check, and the stenosis profile likelihood by band."""
+
+from metacirc.rule_logging import log_to
+
+log = log_to(snakemake.log[0])  # first: libraries log to it from their import on
+
+from metacirc.applications.posterior import clinical_inverse
+from metacirc.applications.saved import load_largest
+from metacirc.io import read_table, write_json, write_table
+from metacirc.plots.posterior import plot_profiles
+from metacirc.surrogates.tensorflow_setup import configure_tensorflow
+from metacirc.surrogates.threads import limit_threads
+
+limit_threads(snakemake.threads)
+configure_tensorflow(snakemake.threads)
+params = snakemake.params
+clinical = params.identifiability["clinical"]
+surrogate = load_largest(snakemake.input.surrogate, snakemake.threads)
+found = clinical_inverse(
+    surrogate, read_table(snakemake.input.train), read_table(snakemake.input.test), params.uq,
+    params.identifiability, clinical, params.solver, params.seed,
+    free_errors=read_table(snakemake.input.free_estimates),
+)  # fmt: skip
+out = snakemake.output
+log.info("%s error by severity band (held: %s):\n%s", clinical["target"],
+         list(clinical["held"]), found.bands.to_string())
+log.info("profile widths by band:\n%s", found.profile_table.to_string())
+write_table(found.bands, out.bands)
+write_table(found.estimates, out.estimates)
+write_table(found.profile_table, out.profiles)
+write_json({"method": surrogate.method_name, "cases": len(found.estimates),
+            "held": clinical["held"], "seconds": found.seconds}, out.timing)
+labels = [f"{b}: {v:.2f}" for b, v in zip(found.profile_table["band"],
+                                            found.profile_table[f"{clinical['target']}_reference"],
+                                            strict=True)]
+plot_profiles(found.profiles.grid, found.profiles.delta(), surrogate.input_names,
+              surrogate.lower, surrogate.upper, out.figure, profiled=found.profiles.profiled,
+              title=f"{clinical['target']} profile, {', '.join(clinical['held'])} held",
+              labels=labels)
