@@ -126,6 +126,15 @@ def test_ensemble_mean_spread_and_saved_state(ensemble, tmp_path):
     assert sorted(p.name for p in (tmp_path / "e" / "members").iterdir()) == ["0", "1", "2"]
 
 
+def test_the_compiled_predictor_gives_the_ensemble_mean_and_calibrated_std(ensemble):
+    # the posterior's sampler asks it thousands of times: one TensorFlow call, same numbers
+    x_test, _ = toy_table(300, seed=8)
+    mean, std = ensemble.compiled_predictor()(x_test[ensemble.input_names].to_numpy())
+    np.testing.assert_allclose(mean, ensemble.predict(x_test).to_numpy(), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(std, ensemble.predict_std(x_test).to_numpy(), rtol=1e-3,
+                               atol=1e-6)
+
+
 def test_ensemble_sobol_interval_holds_the_analytic_ishigami_indices(ensemble):
     from metacirc.applications.uncertainty import ensemble_sensitivity
 

@@ -17,14 +17,17 @@ from metacirc.plots.posterior import plot_pairs, plot_predictive, plot_profiles
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 
-limit_threads(snakemake.threads)
-configure_tensorflow(snakemake.threads)
 params = snakemake.params
+# The configured thread count, not the job's: Snakemake lowers `threads` to --cores, and an
+# emcee chain would carry a last-bit difference of a 1-thread matmul into every draw.
+threads = int(params.posterior["threads"])
+limit_threads(threads)
+configure_tensorflow(threads)
 uq = params.uq
-pre_nn = load_largest(snakemake.input.pre_surrogate, snakemake.threads)
-emulator = (load_largest(snakemake.input.emulator, snakemake.threads)
+pre_nn = load_largest(snakemake.input.pre_surrogate, threads)
+emulator = (load_largest(snakemake.input.emulator, threads)
             if snakemake.input.emulator != snakemake.input.pre_surrogate else pre_nn)
-post_nn = load_largest(snakemake.input.post_surrogate, snakemake.threads)
+post_nn = load_largest(snakemake.input.post_surrogate, threads)
 found = patient_posterior(
     pre_nn, emulator, post_nn, build_model(settings_from_dict(params.pre)),
     build_model(settings_from_dict(params.post)), uq, params.posterior, params.identifiability,

@@ -85,6 +85,15 @@ def ensemble_predictor(surrogate: Surrogate, columns: Sequence[str]) -> Predicto
     """Mean and calibrated predictive standard deviation of ``columns`` of a metamodel with
     its own spread (``has_std``, e.g. ``nn_ensemble``)."""
     names = surrogate.input_names
+    if hasattr(surrogate, "compiled_predictor"):  # one TensorFlow call for all members
+        index = [surrogate.output_names.index(c) for c in columns]
+        compiled = surrogate.compiled_predictor()
+
+        def predict_compiled(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            mean, std = compiled(x)
+            return mean[:, index], std[:, index]
+
+        return predict_compiled
 
     def predict(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         table = pd.DataFrame(x, columns=names)
@@ -279,7 +288,7 @@ def entry_identifiability(
     simulated outputs); every input estimated."""
     names = surrogate.input_names
     outputs = surrogate.output_names
-    signal = len(outputs) > 50
+    signal = surrogate.signal
     cases = test.iloc[: min(identifiability["cases"], len(test))].reset_index(drop=True)
     targets = cases[outputs].to_numpy(float)
     sigma = output_sigma(targets, outputs, train[outputs].to_numpy(float), uq, identifiability,
@@ -395,7 +404,7 @@ def clinical_inverse(
     cases = test.iloc[: min(identifiability["cases"], len(test))].reset_index(drop=True)
     truth = cases[names].to_numpy(float)
     targets = cases[outputs].to_numpy(float)
-    signal = len(outputs) > 50
+    signal = surrogate.signal
     sigma = output_sigma(targets, outputs, train[outputs].to_numpy(float), uq, identifiability,
                          signal)
     rng = np.random.default_rng(seed)

@@ -99,7 +99,8 @@ def ensemble_sensitivity(
         "coverage_widened": share_widened,
         "mean_interval_width": float((kept["ST_high"] - kept["ST_low"]).mean()),
         "mean_0d_half_width": float(kept["ST_0d_conf"].mean()),
-        "seconds": round(seconds, 2),
     }
-    log.info("ensemble Sobol': %s", summary)
+    # the time goes to the log (and the job's benchmark file), not into the summary, which
+    # is the same file for the same config
+    log.info("ensemble Sobol' in %.1f s: %s", seconds, summary)
     return EnsembleSensitivity(table, summary)

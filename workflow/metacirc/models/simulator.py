@@ -431,7 +431,15 @@ def build_simulator(spec: SimulatorSpec, build_dir: str | Path, marker: str | Pa
         )
     _run_logged(fill_placeholders(spec.build.command, values), "build", f"{spec.field}.build",
                 log)
-    Path(marker).write_text("built\n")
+    _mark_built(marker)
+
+
+def _mark_built(marker: str | Path) -> None:
+    """Write the rule's marker file under a temporary name, then rename it into place."""
+    marker = Path(marker)
+    partial = marker.with_name(f".{marker.name}.partial")
+    partial.write_text("built\n")
+    os.replace(partial, marker)
 
 
 def build_environment(spec: SimulatorSpec, env_dir: str | Path, marker: str | Path,
@@ -449,7 +457,7 @@ def build_environment(spec: SimulatorSpec, env_dir: str | Path, marker: str | Pa
     python = str(environment_python(env_dir))
     _run_logged([python, "-m", "pip", "install", "--disable-pip-version-check", "-r",
                  spec.environment.requirements], "pip install", where, log)
-    Path(marker).write_text("built\n")
+    _mark_built(marker)
 
 
 # ------------------------------------------------------------------ what the rules need

@@ -87,9 +87,13 @@ class SpreadCalibration:
 
     def quantile(self, level: float) -> np.ndarray:
         """The conformal multiplier of every output at central ``level``: the
-        ``⌈(n + 1)·level⌉``-th smallest score (the largest where that exceeds ``n``)."""
+        ``⌈(n + 1)·level⌉``-th smallest score; infinite where that rank exceeds ``n`` (too
+        few calibration samples to bound the interval at that level: split-conformal then
+        gives the whole line, rather than an interval that under-covers)."""
         _check_level(level)
-        rank = min(self.n, math.ceil((self.n + 1) * level))
+        rank = math.ceil((self.n + 1) * level)
+        if rank > self.n:
+            return np.full(self.scores.shape[1:], np.inf)
         return self.scores[rank - 1]
 
     def half_width(self, std: np.ndarray, level: float) -> np.ndarray:

@@ -226,6 +226,26 @@ class EnsembleSurrogate(Surrogate):
             return [load_surrogate(Path(scratch) / str(k), self.threads)
                     for k in range(len(seeds))]  # fmt: skip
 
+    def compiled_predictor(self):  # -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+        """Mean and calibrated standard deviation of every output at physical inputs
+        ``(B, d)`` (arrays, physical units), all members in one compiled TensorFlow call:
+        for a sampler that asks thousands of times (:meth:`predict` and
+        :meth:`predict_std` each run every member through Keras and pandas)."""
+        import tensorflow as tf
+
+        if not self.members:
+            raise RuntimeError("nn_ensemble: the surrogate has not been fitted")
+        forwards = [member.tensorflow_forward() for member in self.members]
+        compiled = tf.function(lambda x: tf.stack([forward(x) for forward in forwards]),
+                               reduce_retracing=True)
+        calibration = self._ready_calibration()
+
+        def predict(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            members = compiled(tf.constant(x, tf.float32)).numpy().astype(float)
+            return members.mean(axis=0), calibration.calibrated_std(self._raw_std(members))
+
+        return predict
+
     def _member_predictions(self, x: np.ndarray) -> np.ndarray:
         """Member predictions (members, n, m), physical units."""
         if not self.members:
