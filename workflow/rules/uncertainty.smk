@@ -33,8 +33,8 @@ rule assess_coverage:
         "benchmarks/rules/assess_coverage/{model}.tsv"
     threads: 1
     resources:
-        mem_mb=grow(3000),
-        runtime=grow(20),
+        mem_mb=measured("assess_coverage", "mem_mb"),
+        runtime=measured("assess_coverage", "runtime"),
     conda:
         CONDA_ENV
     script:
@@ -73,8 +73,8 @@ rule ensemble_sensitivity:
         "benchmarks/rules/ensemble_sensitivity/{model}.tsv"
     threads: 1
     resources:
-        mem_mb=grow(4000),
-        runtime=grow(30),
+        mem_mb=measured("ensemble_sensitivity", "mem_mb"),
+        runtime=measured("ensemble_sensitivity", "runtime"),
     conda:
         CONDA_ENV
     script:
