@@ -8,6 +8,7 @@ s = (a, b, c); its simulators (toy.py, program.py) misbehave where a > 0.5.
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -311,6 +312,20 @@ def test_a_program_gives_the_outputs_of_each_sample_and_leaves_no_scratch(fmt, t
     assert (table["status"] == OK).all(), table["reason"].tolist()
     pd.testing.assert_frame_equal(table[SPACE.output_columns], _expected(inputs))
     assert list((tmp_path / "work").iterdir()) == []
+
+
+def test_a_script_named_relative_to_the_study_folder_runs_from_the_scratch_folder(tmp_path):
+    # an example study names its script bare ("naghavi_run.py"), relative to its folder
+    study = tmp_path / "study"
+    study.mkdir()
+    shutil.copy(REPO / "tests" / "user_models" / "program.py", study / "program.py")
+    raw = {"command": [sys.executable, "program.py", "shuffled", "{inputs}", "{outputs}"]}
+    spec = parse_simulator(raw, FIELD)
+    model = UserModel(SPACE, spec, "toy", tmp_path / "build", None, tmp_path / "work", 1, study)
+    inputs = _inputs(6)
+    table = model.simulate(inputs)
+    assert (table["status"] == OK).all(), table["reason"].tolist()
+    pd.testing.assert_frame_equal(table[SPACE.output_columns], _expected(inputs))
 
 
 def test_chunks_in_parallel_give_the_same_table_as_one_call(tmp_path):

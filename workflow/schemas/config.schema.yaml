@@ -567,10 +567,11 @@ properties:
       steps:
         type: integer
         minimum: 10
-        default: 16000
+        default: 24000
         description: >
-          Steps of every walker. The default gives R-hat <= 1.01 at an autocorrelation time
-          of about 100 steps (R-hat − 1 is about tau / kept steps).
+          Steps of every walker. R-hat − 1 is about tau / kept steps: on the default study
+          the slowest input (the RV wall volume, tau about 150 steps) reached R-hat 1.0100 at
+          16,000 steps, so the default keeps a margin.
       burn_in:
         type: integer
         minimum: 0

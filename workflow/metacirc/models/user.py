@@ -516,11 +516,13 @@ class CommandRoute:
                   "python": self.python, "workdir": str(work)}
         words = fill_placeholders(self.spec.command, values)
         # the program runs in its scratch folder: a word that names an existing file of the
-        # working directory (a script, a data file) is given as an absolute path
+        # working directory (a script, a data file) is given as an absolute path; the program
+        # itself only when it is a path (a bare name such as `python3` is looked up on PATH)
         resolved = []
-        for template, word in zip(self.spec.command, words, strict=True):
+        for position, (template, word) in enumerate(zip(self.spec.command, words, strict=True)):
             candidate = self.workdir / word
-            if "{" not in template and not Path(word).is_absolute() and "/" in word \
+            path_like = "/" in word or position > 0
+            if "{" not in template and not Path(word).is_absolute() and path_like \
                     and candidate.exists():
                 word = str(candidate)
             resolved.append(word)
