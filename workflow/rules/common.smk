@@ -70,7 +70,8 @@ for warning in check_shards(CONFIG, len(scatter.simulate("{scatteritem}"))):
 
 wildcard_constraints:
     model="|".join(sorted(set(CONFIG["models"]) | {CONFIG["morris"]["model"]})),
-    method="|".join(CONFIG["surrogates"]["methods"]) or "no_method",
+    # every method swept somewhere: an entry's own `methods` may name one the global list lacks
+    method="|".join(sorted({m for swept in SWEPT_METHODS.values() for m in swept})) or "no_method",
     scatteritem=r"\d+-of-\d+",
 
 
