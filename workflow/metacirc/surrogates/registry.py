@@ -469,11 +469,7 @@ register(
         "metacirc.surrogates.ensemble",
         "EnsembleSurrogate",
         defaults={
-            **NETWORK_TRAINING,
-            "hidden_layers": [128, 128, 64],
-            "activation": "silu",
-            "log_outputs": True,
-            "max_steps": 40000,
+            **METHODS["nn"].defaults,  # the members are the default network
             "members": 5,
             "calibration_fraction": 0.1,
             "sizes": "largest",
