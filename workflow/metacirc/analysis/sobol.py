@@ -7,7 +7,8 @@ estimator noise; ``*_conf`` the half-width of their bootstrap confidence interva
 
 * :func:`sobol_indices`: sample the SALib ``problem`` with Saltelli's scheme
   (``SALib.sample.sobol``), evaluate a batched function once on the whole design, analyse
-  every output with ``SALib.analyze.sobol``;
+  all outputs at once with :mod:`metacirc.analysis.saltelli_estimators` (SALib's
+  ``SALib.analyze.sobol`` estimators and bootstrap, the same numbers);
 * :func:`sobol_from_design`: the same analysis on a design that was simulated elsewhere (the
   0D model), where failed runs are dropped block by block;
 * :func:`sobol_from_pce`: the indices of a polynomial chaos expansion, read from its
@@ -25,21 +26,21 @@ the base size from the row count).
 
 Bootstrap seed: ``SALib.analyze.sobol.analyze`` ignores a seed of 0 (it falls back to the
 global NumPy generator), so the seed given here is turned into a nonzero one with
-``numpy.random.SeedSequence``; the same seed always gives the same confidence intervals.
+``numpy.random.SeedSequence`` (:func:`_bootstrap_seed`), which seeds SALib's resample draw;
+the same seed always gives the same confidence intervals.
 """
 
 from __future__ import annotations
 
 import logging
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
-from SALib.analyze import sobol as sobol_analyze
 from SALib.sample import sobol as sobol_sample
 
+from metacirc.analysis.saltelli_estimators import saltelli_indices
 from metacirc.models.base import OK
 
 log = logging.getLogger(__name__)
@@ -404,32 +405,33 @@ def _analyze(
     conf_level: float,
     num_resamples: int,
 ) -> tuple[pd.DataFrame, pd.DataFrame | None]:
-    """Run SALib's analysis on every column of ``Y``; a constant output gives NaN indices."""
+    """SALib's Sobol' analysis of every column of ``Y`` at once; a constant output gives NaN.
+
+    The numbers are those of ``SALib.analyze.sobol.analyze`` on each column with
+    ``seed=_bootstrap_seed(seed)``, computed for all outputs together by
+    :func:`metacirc.analysis.saltelli_estimators.saltelli_indices`.
+    """
     names = list(problem["names"])
     d = len(names)
-    first_total, pairs = [], []
     for k, output in enumerate(output_names):
-        y = Y[:, k]
-        if np.ptp(y) == 0.0:
+        if np.ptp(Y[:, k]) == 0.0:
             log.warning("Sobol' analysis: output %s is constant; its indices are NaN", output)
-            nan = np.full(d, np.nan)
-            S = {"S1": nan, "S1_conf": nan, "ST": nan, "ST_conf": nan,
-                 "S2": np.full((d, d), np.nan), "S2_conf": np.full((d, d), np.nan)}
-        else:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                S = sobol_analyze.analyze(
-                    dict(problem), y, calc_second_order=second_order,
-                    num_resamples=num_resamples, conf_level=conf_level,
-                    seed=_bootstrap_seed(seed),
-                )
-        for j, name in enumerate(names):
-            first_total.append((output, name, S["S1"][j], S["S1_conf"][j],
-                                S["ST"][j], S["ST_conf"][j]))
-        if second_order:
-            for j in range(d):
-                for i in range(j + 1, d):
-                    pairs.append((output, names[j], names[i], S["S2"][j, i], S["S2_conf"][j, i]))
-    table = pd.DataFrame(first_total, columns=list(COLUMNS))
-    second = pd.DataFrame(pairs, columns=list(SECOND_ORDER_COLUMNS)) if second_order else None
+    S = saltelli_indices(Y, d, second_order, _bootstrap_seed(seed), conf_level, num_resamples)
+    m = len(output_names)
+    table = pd.DataFrame({
+        "output": np.repeat(np.asarray(output_names, dtype=object), d),
+        "input": np.tile(np.asarray(names, dtype=object), m),
+        "S1": S["S1"].ravel(), "S1_conf": S["S1_conf"].ravel(),
+        "ST": S["ST"].ravel(), "ST_conf": S["ST_conf"].ravel(),
+    })[list(COLUMNS)]
+    if not second_order:
+        return table, None
+    upper_j, upper_i = np.triu_indices(d, k=1)
+    second = pd.DataFrame({
+        "output": np.repeat(np.asarray(output_names, dtype=object), len(upper_j)),
+        "input": np.tile(np.asarray(names, dtype=object)[upper_j], m),
+        "input_2": np.tile(np.asarray(names, dtype=object)[upper_i], m),
+        "S2": S["S2"][:, upper_j, upper_i].ravel(),
+        "S2_conf": S["S2_conf"][:, upper_j, upper_i].ravel(),
+    })[list(SECOND_ORDER_COLUMNS)]
     return table, second
