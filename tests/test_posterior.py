@@ -22,6 +22,7 @@ from metacirc.analysis.posterior import (
     outcome_comparison,
     outcome_samples,
     sample_posterior,
+    snooker_proposal,
 )
 
 
@@ -51,6 +52,33 @@ def test_emcee_recovers_a_gaussian_posterior():
     assert list(table["parameter"]) == ["a", "b"]
     assert (table["r_hat"] < 1.05).all() and (table["ess_bulk"] > 400).all()
     assert table["converged"].dtype == bool
+
+
+def test_batched_snooker_proposal_is_emcees_and_samples_a_correlated_gaussian():
+    rng = np.random.default_rng(4)
+    s, z, z1, z2 = rng.normal(size=(4, 12, 3))
+    q, factor = snooker_proposal(s, z, z1, z2, 1.7)
+    for i in range(12):  # emcee's DESnookerMove.get_proposal, one walker at a time
+        norm = np.linalg.norm(s[i] - z[i])
+        u = (s[i] - z[i]) / np.sqrt(norm)
+        expected = s[i] + u * 1.7 * (np.dot(u, z1[i]) - np.dot(u, z2[i]))
+        np.testing.assert_allclose(q[i], expected, rtol=1e-12)
+        np.testing.assert_allclose(factor[i], (np.log(np.linalg.norm(expected - z[i]))
+                                               - np.log(norm)), rtol=1e-12)
+    # the snooker move alone (its weight 1) keeps a correlated Gaussian: mean, sd, correlation
+    import emcee
+    from metacirc.analysis.posterior import _batched_snooker_move
+
+    covariance = np.array([[1.0, 0.8], [0.8, 1.0]])
+    precision = np.linalg.inv(covariance)
+    sampler = emcee.EnsembleSampler(
+        32, 2, lambda x: -0.5 * np.einsum("ij,jk,ik->i", x, precision, x), vectorize=True,
+        moves=_batched_snooker_move())
+    sampler.random_state = np.random.RandomState(3).get_state()
+    sampler.run_mcmc(np.random.default_rng(3).normal(size=(32, 2)), 4000, progress=False)
+    draws = sampler.get_chain(discard=500, flat=True)
+    np.testing.assert_allclose(draws.mean(axis=0), 0.0, atol=0.08)
+    np.testing.assert_allclose(np.cov(draws.T), covariance, atol=0.08)
 
 
 def test_diagnostics_flag_chains_that_disagree():

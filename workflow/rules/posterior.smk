@@ -118,6 +118,13 @@ rule clinical_inverse:
         ),
         estimates="results/{model}/inverse/clinical_estimates.csv",
         profiles="results/{model}/inverse/clinical_profiles.csv",
+        severity=report(
+            "results/{model}/inverse/stenosis_identifiability.csv",
+            caption="../report/stenosis_identifiability.rst",
+            category="Identifiability",
+            subcategory="{model}",
+            labels={"model": "{model}", "table": "stenosis identifiability by severity"},
+        ),
         timing="results/{model}/inverse/clinical_timing.json",
         figure=report(
             "results/{model}/inverse/clinical_profiles.png",

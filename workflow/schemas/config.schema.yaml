@@ -563,15 +563,20 @@ properties:
         type: integer
         minimum: 4
         default: 64
-        description: emcee walkers (at least twice the estimated inputs); all are one batch through the network.
+        description: >
+          emcee walkers (at least twice the estimated inputs); each half is one batch
+          through the network. Fewer walkers do not shorten the chain R-hat needs (32 or 48
+          reach no lower R-hat at equal steps) and give less ESS.
       steps:
         type: integer
         minimum: 10
-        default: 24000
+        default: 30000
         description: >
-          Steps of every walker. R-hat − 1 is about tau / kept steps: on the default study
-          the slowest input (the RV wall volume, tau about 150 steps) reached R-hat 1.0100 at
-          16,000 steps, so the default keeps a margin.
+          Steps of every walker. R-hat − 1 is about tau / kept steps, whatever the walkers:
+          on the default study the slowest inputs (ventricular stress, RV wall volume, tau
+          about 150 steps) reached R-hat 1.0100 at 16,000 steps and 1.0049–1.0060 at 24,000
+          (by seed); at 30,000, 1.0049–1.0053 over three seeds (bulk ESS at least 12,000),
+          about 1 min of sampler on 2 cores with the NumPy forward pass of the network.
       burn_in:
         type: integer
         minimum: 0
@@ -594,8 +599,10 @@ properties:
       thin:
         type: integer
         minimum: 1
-        default: 20
-        description: Keep every thin-th step of the kept chain as a draw.
+        default: 25
+        description: >
+          Keep every thin-th step of the kept chain as a draw (the default keeps about
+          74,000 draws of 64 walkers x 29,000 kept steps).
       predictive_draws:
         type: integer
         minimum: 2
@@ -684,10 +691,11 @@ properties:
         additionalProperties: false
         default: {}
         description: >
-          Model 3's clinical inverse problem: inputs measured in the clinic are held at
-          measured values (the truth with a uniform relative error), the others estimated
-          from the concentration signal; the target's error by severity band beside the
-          all-inputs-free inverse check.
+          Model 3's clinical inverse problem: inputs measured in the clinic (the truth with
+          a uniform relative error) enter as measurements (`treatment`), the others are
+          estimated from the concentration signal; the target's error by severity band
+          beside the all-inputs-free inverse check, and from which severity on its profile
+          likelihood identifies it.
         properties:
           enabled:
             type: boolean
@@ -707,7 +715,16 @@ properties:
               exclusiveMaximum: 1
             default: {heart_rate: 0.05, mean_arterial_pressure: 0.05, body_weight: 0.02,
                       cardiac_output: 0.10}
-            description: Held input -> relative error of its measurement (uniform half-width).
+            description: >
+              Clinically measured input -> relative error of its measurement (the half-width
+              of a uniform relative error).
+          treatment:
+            enum: [prior, held]
+            default: prior
+            description: >
+              How the measured inputs enter: `prior` estimates them, each with a Gaussian
+              prior term ((x − x_measured)/σ)² in the misfit, σ = error·|x_measured|/√3 (the
+              uniform error's standard deviation); `held` holds them at the measured values.
           bands:
             type: array
             minItems: 2
@@ -715,10 +732,22 @@ properties:
               type: number
             default: [0.0, 0.3, 0.6, 0.9]
             description: Edges of the severity bands of the target (ascending).
+          severity_bands:
+            type: array
+            minItems: 2
+            items:
+              type: number
+            default: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+            description: >
+              Finer edges (ascending) of the table of the target's profile widths by
+              severity (`stenosis_identifiability.csv`) and of the stated threshold: the
+              lowest severity from which every band has at least 90 % of its profiled cases
+              identified.
           profile_cases_per_band:
             type: integer
             minimum: 1
-            default: 4
+            default: 8
+            description: The first test cases of each band of `severity_bands` whose target is profiled.
           starts:
             type: integer
             minimum: 1

@@ -21,6 +21,7 @@ no gradient).
 
 from __future__ import annotations
 
+import itertools
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -281,3 +282,74 @@ def identifiability_table(
             identifiable_width
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def severity_band_labels(edges: Sequence[float]) -> list[str]:
+    """Labels ``[a, b)`` of the bands between consecutive ``edges`` (the last ``[a, b]``)."""
+    return [f"[{a:g}, {b:g})" if k < len(edges) - 2 else f"[{a:g}, {b:g}]"
+            for k, (a, b) in enumerate(itertools.pairwise(edges))]
+
+
+def severity_band(values: np.ndarray, edges: Sequence[float]) -> np.ndarray:
+    """The band label of each value (bands ``[e_k, e_k+1)``, the last closed; a value
+    outside the edges falls in the nearest end band)."""
+    labels = severity_band_labels(edges)
+    index = np.clip(np.searchsorted(np.asarray(edges)[1:-1], values, side="right"), 0,
+                    len(labels) - 1)
+    return np.array(labels, dtype=object)[index]
+
+
+@dataclass
+class SeverityIdentifiability:
+    """Per severity band: ``table`` (``band``, ``lower``, ``upper``, ``cases``, median and
+    p90 of the profile's 95 % width in % of range, ``identified_share``), and
+    ``threshold``: the lowest band's lower edge from which every band with cases has at
+    least ``share`` of them identified (``None``: not even the top band does)."""
+
+    table: pd.DataFrame
+    threshold: float | None
+
+
+def severity_identifiability(reference: np.ndarray, widths: np.ndarray,
+                             edges: Sequence[float], identifiable_width: float = 50.0,
+                             share: float = 0.9) -> SeverityIdentifiability:
+    """From which severity on the data identify an input: its profiles' 95 % widths
+    ``widths`` (% of range, one per case) binned by the cases' true values ``reference``
+    into the bands of ``edges``; a case is identified when its width is at most
+    ``identifiable_width`` % of the range (a NaN width counts as not identified). Bands
+    without cases carry no evidence and are skipped by the threshold."""
+    edges = [float(e) for e in edges]
+    if len(edges) < 2 or any(b <= a for a, b in itertools.pairwise(edges)):
+        raise ValueError(f"severity band edges must be at least 2 ascending values, got {edges}")
+    if not 0.0 < share <= 1.0:
+        raise ValueError(f"identified share must be in (0, 1], got {share}")
+    reference = np.asarray(reference, float).reshape(-1)
+    widths = np.asarray(widths, float).reshape(-1)
+    if reference.shape != widths.shape:
+        raise ValueError(f"reference {reference.shape} and widths {widths.shape} differ")
+    band = severity_band(reference, edges)
+    rows = []
+    for (low, high), label in zip(itertools.pairwise(edges), severity_band_labels(edges),
+                                  strict=True):
+        here = widths[band == label]
+        finite = here[np.isfinite(here)]
+        identified = np.isfinite(here) & (here <= identifiable_width)
+        rows.append({
+            "band": label, "lower": low, "upper": high, "cases": int(here.size),
+            "profile_width_95_percent_median": float(np.median(finite)) if finite.size
+            else np.nan,
+            "profile_width_95_percent_p90": float(np.quantile(finite, 0.9)) if finite.size
+            else np.nan,
+            "identified_share": float(identified.mean()) if here.size else np.nan,
+        })  # fmt: skip
+    table = pd.DataFrame(rows)
+    threshold = None
+    for row in reversed(rows):  # down from the most severe band while every band holds
+        if row["cases"] == 0:
+            continue
+        if row["identified_share"] < share:
+            break
+        threshold = row["lower"]
+    table["identified"] = table["identified_share"] >= share
+    table["threshold"] = np.nan if threshold is None else threshold
+    return SeverityIdentifiability(table, threshold)

@@ -31,6 +31,8 @@ import pandas as pd
 
 #: emcee move sets of :func:`sample_posterior`.
 MOVES = ("de", "stretch")
+#: Share of the DE snooker among the ``de`` moves (the rest plain differential evolution).
+SNOOKER_SHARE = 0.2
 #: Likelihood forms of :func:`log_likelihood`.
 LIKELIHOODS = ("gaussian", "uniform")
 #: Columns of :func:`diagnostics_table`, in order.
@@ -110,6 +112,40 @@ def log_posterior_function(
     return log_prob
 
 
+def snooker_proposal(s: np.ndarray, z: np.ndarray, z1: np.ndarray, z2: np.ndarray,
+                     gammas: float) -> tuple[np.ndarray, np.ndarray]:
+    """emcee's DE snooker proposal of walkers ``s`` ``(n, d)`` from their anchors ``z`` and
+    pairs ``z1``, ``z2`` ``(n, d)`` (one walker of each complementary group, in random
+    order), and the log Metropolis factor of each, as ``emcee.moves.DESnookerMove`` computes
+    them one walker at a time (its scaling of ``u`` included)."""
+    delta = s - z
+    norm = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+    u = delta / np.sqrt(norm)[:, None]
+    step = np.einsum("ij,ij->i", u, z1) - np.einsum("ij,ij->i", u, z2)
+    q = s + u * (gammas * step)[:, None]
+    moved = q - z
+    metropolis = np.log(np.sqrt(np.einsum("ij,ij->i", moved, moved))) - np.log(norm)
+    return q, 0.5 * (s.shape[1] - 1.0) * metropolis
+
+
+def _batched_snooker_move(gammas: float = 1.7):  # -> emcee.moves.DESnookerMove
+    """emcee's DE snooker move with the proposals of all walkers drawn and computed at
+    once (:func:`snooker_proposal`) instead of in a Python loop over the walkers: the same
+    proposal distribution, drawn in another order from the sampler's random state."""
+    import emcee
+
+    class BatchedSnookerMove(emcee.moves.DESnookerMove):
+        def get_proposal(self, s, c, random):
+            n = len(s)
+            picked = np.stack([group[random.randint(len(group), size=n)] for group in c[:3]],
+                              axis=1)  # (n, 3, d): one walker of each other group
+            order = np.argsort(random.random_sample((n, 3)), axis=1)  # shuffled per walker
+            z, z1, z2 = np.moveaxis(picked[np.arange(n)[:, None], order], 1, 0)
+            return snooker_proposal(s, z, z1, z2, self.gammas)
+
+    return BatchedSnookerMove(gammas)
+
+
 def sample_posterior(
     log_prob: Callable[[np.ndarray], np.ndarray],
     start: np.ndarray,
@@ -135,7 +171,8 @@ def sample_posterior(
     (the two-step Monte Carlo's estimates) to start the walkers from instead (rows drawn
     without replacement where it has enough, those outside the bounds clipped inside), which
     shortens the burn-in. ``moves``: ``stretch`` (emcee's default) or ``de`` (80 %
-    differential evolution, 20 % DE snooker: shorter autocorrelation on curved ridges).
+    differential evolution, 20 % DE snooker: shorter autocorrelation on curved ridges; the
+    snooker's proposals batched over the walkers, :func:`snooker_proposal`).
     Seeded: emcee draws from a NumPy ``RandomState`` set from ``seed``.
     """
     import emcee
@@ -167,7 +204,8 @@ def sample_posterior(
         raise ValueError("posterior: the log-probability is -inf at the starting walkers (the "
                          "maximum a posteriori estimate fits no measurement within its errors; "
                          "a uniform likelihood needs a start inside the data's box)")
-    chosen = ([(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+    chosen = ([(emcee.moves.DEMove(), 1.0 - SNOOKER_SHARE),
+               (_batched_snooker_move(), SNOOKER_SHARE)]
               if moves == "de" else emcee.moves.StretchMove())
     low = np.asarray(lower, float)
 

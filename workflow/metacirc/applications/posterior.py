@@ -8,9 +8,11 @@ Model 3's clinical inverse problem, on saved metamodels.
   the Fisher information and the profile likelihoods at the MAP estimate.
 * :func:`entry_identifiability`: Fisher information at each synthetic inverse case (test
   samples, as the inverse check) and profile likelihoods at the first few.
-* :func:`clinical_inverse`: Model 3 with the clinically measured inputs held at measured
-  values (the truth with a uniform relative error), the others estimated from the
-  signal; the stenosis error by severity band and the stenosis profile per case.
+* :func:`clinical_inverse`: Model 3 with the clinically measured inputs (the truth with a
+  uniform relative error) as measurements: by default estimated with a Gaussian prior
+  term each (``treatment: prior``), or held at their measured values (``held``), the
+  others estimated from the signal; the stenosis error by severity band, the stenosis
+  profile per case and from which severity on the profiles identify it.
 
 Measurement standard deviations (the likelihood's and the Fisher information's): the
 half-width ``e·|v|`` of each uniform error of the paper (a Gaussian of that standard
@@ -33,12 +35,16 @@ import pandas as pd
 
 from metacirc.analysis.identifiability import (
     Profiles,
+    SeverityIdentifiability,
     combination_text,
     fisher_information,
     fisher_summary,
     identifiability_table,
     jacobian,
     profile_likelihood,
+    severity_band,
+    severity_band_labels,
+    severity_identifiability,
 )
 from metacirc.analysis.inverse import solve_inverse
 from metacirc.analysis.posterior import (
@@ -64,12 +70,36 @@ def measurement_sigma(uq: dict[str, Any]) -> tuple[list[str], np.ndarray, np.nda
     return names, values, half
 
 
-def network_predictor(surrogate: Surrogate, columns: Sequence[str]) -> Predictor:
-    """Batched prediction of ``columns`` through the surrogate's compiled TensorFlow forward
-    map, with zero emulator standard deviation."""
+#: Forward passes of the sampler's predictors: ``numpy`` (the networks' weights in
+#: :mod:`metacirc.surrogates.numpy_forward`, float32 arithmetic as trained: no per-call
+#: TensorFlow dispatch) or ``tensorflow`` (one compiled call).
+PREDICTOR_BACKENDS = ("numpy", "tensorflow")
+
+
+def _checked_backend(backend: str) -> None:
+    if backend not in PREDICTOR_BACKENDS:
+        raise ValueError(f"predictor backend {backend!r} is not one of {list(PREDICTOR_BACKENDS)}")
+
+
+def network_predictor(surrogate: Surrogate, columns: Sequence[str],
+                      backend: str = "numpy") -> Predictor:
+    """Batched prediction of ``columns`` with zero emulator standard deviation: a NumPy
+    forward pass where the surrogate is a plain dense network (``backend="numpy"``), else
+    its compiled TensorFlow forward map."""
+    from metacirc.surrogates.numpy_forward import network_forward, supports_numpy_forward
+
+    _checked_backend(backend)
+    index = [surrogate.output_names.index(c) for c in columns]
+    if backend == "numpy" and supports_numpy_forward(surrogate):
+        forward_np = network_forward(surrogate, np.float32)
+
+        def predict_numpy(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            mean = forward_np(x)[:, index]
+            return mean, np.zeros_like(mean)
+
+        return predict_numpy
     import tensorflow as tf
 
-    index = [surrogate.output_names.index(c) for c in columns]
     forward = surrogate.tensorflow_forward()
     compiled = tf.function(lambda x: tf.gather(forward(x), index, axis=1),
                            reduce_retracing=True)
@@ -81,13 +111,25 @@ def network_predictor(surrogate: Surrogate, columns: Sequence[str]) -> Predictor
     return predict
 
 
-def ensemble_predictor(surrogate: Surrogate, columns: Sequence[str]) -> Predictor:
+def ensemble_predictor(surrogate: Surrogate, columns: Sequence[str],
+                       backend: str = "numpy") -> Predictor:
     """Mean and calibrated predictive standard deviation of ``columns`` of a metamodel with
-    its own spread (``has_std``, e.g. ``nn_ensemble``)."""
+    its own spread (``has_std``, e.g. ``nn_ensemble``): for an ensemble of dense networks
+    all members in one NumPy pass (``backend="numpy"``) or one compiled TensorFlow call,
+    else through the surrogate's tables."""
+    from metacirc.surrogates.numpy_forward import ensemble_forward, supports_numpy_forward
+
+    _checked_backend(backend)
     names = surrogate.input_names
-    if hasattr(surrogate, "compiled_predictor"):  # one TensorFlow call for all members
-        index = [surrogate.output_names.index(c) for c in columns]
+    index = [surrogate.output_names.index(c) for c in columns]
+    members = getattr(surrogate, "members", None)
+    if backend == "numpy" and members and all(supports_numpy_forward(m) for m in members):
+        compiled = ensemble_forward(surrogate, np.float32)
+    elif hasattr(surrogate, "compiled_predictor"):  # one TensorFlow call for all members
         compiled = surrogate.compiled_predictor()
+    else:
+        compiled = None
+    if compiled is not None:
 
         def predict_compiled(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             mean, std = compiled(x)
@@ -351,26 +393,66 @@ def _chunked_jacobian(forward, x: np.ndarray, lower: np.ndarray, upper: np.ndarr
     return np.concatenate(parts, axis=0)
 
 
+#: How the clinically measured inputs enter Model 3's clinical inverse problem
+#: (``identifiability.clinical.treatment``): ``prior`` estimates them with a Gaussian prior
+#: term around the measured value, ``held`` holds them at the measured value.
+CLINICAL_TREATMENTS = ("prior", "held")
+
+
 @dataclass
 class ClinicalInverse:
     estimates: pd.DataFrame
     bands: pd.DataFrame
     profiles: Profiles
     profile_table: pd.DataFrame
+    severity: SeverityIdentifiability
     seconds: dict[str, float]
 
 
-def severity_band_labels(edges: Sequence[float]) -> list[str]:
-    return [f"[{a:g}, {b:g})" if k < len(edges) - 2 else f"[{a:g}, {b:g}]"
-            for k, (a, b) in enumerate(itertools.pairwise(edges))]
+def measured_inputs(truth: np.ndarray, names: Sequence[str], errors: dict[str, float],
+                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Columns ``(h,)`` of the clinically measured inputs (the keys of ``errors``, in their
+    order) and their measured values ``(P, h)``: the truth times ``1 + e·U``, ``U``
+    uniform on [-1, 1], one draw per case and input from ``rng`` (not clipped to bounds)."""
+    truth = np.atleast_2d(np.asarray(truth, float))
+    columns = np.array([list(names).index(n) for n in errors], dtype=int)
+    measured = np.empty((truth.shape[0], columns.size))
+    for j, (k, error) in enumerate(zip(columns, errors.values(), strict=True)):
+        measured[:, j] = truth[:, k] * (1.0 + float(error) * rng.uniform(-1.0, 1.0, len(truth)))
+    return columns, measured
 
 
-def severity_band(values: np.ndarray, edges: Sequence[float]) -> np.ndarray:
-    """The band label of each stenosis value (bands ``[e_k, e_k+1)``, the last closed)."""
-    labels = severity_band_labels(edges)
-    index = np.clip(np.searchsorted(np.asarray(edges)[1:-1], values, side="right"), 0,
-                    len(labels) - 1)
-    return np.array(labels, dtype=object)[index]
+def measurement_prior_sigma(measured: np.ndarray, errors: Sequence[float]) -> np.ndarray:
+    """Standard deviation ``(P, h)`` of each measured input's Gaussian prior term, in the
+    input's unit: ``σ = e·|x_measured|/√3``, the standard deviation of the uniform relative
+    error ``e·U`` (``U`` on [-1, 1]) of the measurement, taken about the measured value (the
+    truth is unknown). The Gaussian of the error's own variance, not of its half-width:
+    the half-width would weigh a measurement √3 times less than its actual spread."""
+    errors = np.asarray(errors, float).reshape(1, -1)
+    measured = np.atleast_2d(np.asarray(measured, float))
+    sigma = errors * np.abs(measured) / np.sqrt(3.0)
+    if not (np.isfinite(sigma).all() and (sigma > 0).all()):
+        raise ValueError("config field identifiability.clinical.held: a measured input's prior "
+                         "needs a positive relative error and a non-zero measured value")
+    return sigma
+
+
+def with_measured_inputs(forward, columns: Sequence[int]):
+    """``forward`` with the measured inputs appended as outputs: ``x -> [ŷ(x), x[:, columns]]``.
+
+    With those outputs' targets the measured values and their σ the prior's
+    (:func:`measurement_prior_sigma`), the misfit of :func:`solve_inverse` gains the prior
+    term ``Σ_i ((x_i − x_i,measured)/σ_i)²``: the measured inputs are estimated, not held.
+    """
+    import tensorflow as tf
+
+    index = tf.constant(np.asarray(columns, dtype=np.int32))
+
+    def extended(x):
+        x = tf.cast(x, tf.float32)
+        return tf.concat([tf.cast(forward(x), tf.float32), tf.gather(x, index, axis=1)], axis=1)
+
+    return extended
 
 
 def clinical_inverse(
@@ -386,16 +468,30 @@ def clinical_inverse(
 ) -> ClinicalInverse:
     """Model 3's clinical inverse problem (module docstring).
 
-    ``clinical``: ``held`` (input -> relative error of its measurement: the measured value
-    is the truth times ``1 + e·U``, ``U`` uniform on [-1, 1], seeded, clipped to the
-    bounds), ``target`` (the input of the band table, the stenosis), ``bands`` (edges of
-    the severity bands), ``profile_cases_per_band``, ``starts``. ``free_errors``: the
-    inverse check's estimates (``<target>_reference``, ``<target>_error_percent``), all
-    inputs free, shown beside by band.
+    ``clinical``: ``held`` (measured input -> relative error ``e`` of its measurement: the
+    measured value is the truth times ``1 + e·U``, :func:`measured_inputs`), ``treatment``
+    (``prior``: every input estimated, each measured one with the Gaussian prior term of
+    :func:`with_measured_inputs` and :func:`measurement_prior_sigma` in the misfit;
+    ``held``: the measured inputs held at their measured values clipped to the bounds),
+    ``target`` (the input of the band table, the stenosis), ``bands`` (edges of the
+    severity bands of the error table), ``severity_bands`` (finer edges of the profiles'
+    severity table, :func:`severity_identifiability`), ``profile_cases_per_band`` (the
+    first cases of every severity band whose target is profiled), ``starts``.
+    ``free_errors``: the inverse check's estimates (``<target>_reference``,
+    ``<target>_error_percent``), all inputs free, shown beside by band.
     """
     names = surrogate.input_names
     outputs = surrogate.output_names
     target = clinical["target"]
+    treatment = clinical.get("treatment", "prior")
+    if treatment not in CLINICAL_TREATMENTS:
+        raise ValueError(f"config field identifiability.clinical.treatment: {treatment!r} is "
+                         f"not one of {list(CLINICAL_TREATMENTS)}")
+    for field in ("bands", "severity_bands"):
+        edges = [float(e) for e in clinical[field]]
+        if len(edges) < 2 or any(b <= a for a, b in itertools.pairwise(edges)):
+            raise ValueError(f"config field identifiability.clinical.{field}: {edges} must be "
+                             "at least 2 ascending edges")
     unknown = [n for n in [*clinical["held"], target] if n not in names]
     if unknown:
         raise ValueError(f"config field identifiability.clinical: inputs {unknown} are not "
@@ -404,42 +500,50 @@ def clinical_inverse(
     cases = test.iloc[: min(identifiability["cases"], len(test))].reset_index(drop=True)
     truth = cases[names].to_numpy(float)
     targets = cases[outputs].to_numpy(float)
-    signal = surrogate.signal
     sigma = output_sigma(targets, outputs, train[outputs].to_numpy(float), uq, identifiability,
-                         signal)
-    rng = np.random.default_rng(seed)
-    held = truth.copy()
-    estimate = np.ones(len(names), bool)
-    for name, error in clinical["held"].items():
-        k = names.index(name)
-        estimate[k] = False
-        measured = truth[:, k] * (1.0 + float(error) * rng.uniform(-1.0, 1.0, len(truth)))
-        held[:, k] = np.clip(measured, surrogate.lower[k], surrogate.upper[k])
+                         surrogate.signal)
+    columns, measured = measured_inputs(truth, names, clinical["held"],
+                                        np.random.default_rng(seed))
     forward = surrogate.tensorflow_forward()
+    estimate = np.ones(len(names), bool)
+    held = None
+    if treatment == "held":
+        estimate[columns] = False
+        held = truth.copy()
+        held[:, columns] = np.clip(measured, surrogate.lower[columns], surrogate.upper[columns])
+    else:  # the measured inputs' prior terms as extra outputs of the scaled forward map
+        forward = with_measured_inputs(forward, columns)
+        sigma = np.hstack([sigma, measurement_prior_sigma(measured,
+                                                          list(clinical["held"].values()))])
+        targets = np.hstack([targets, measured])
+    terms = sigma.shape[1]
+    mask = None if estimate.all() else estimate
     settings = {**solver, "starts": int(clinical["starts"])}
-    scaled = _row_scaled(forward, sigma, settings["starts"], 1, 1)
-    fit = solve_inverse(scaled, targets / sigma, surrogate.lower, surrogate.upper,
-                        np.ones(len(outputs)), estimate=estimate, fixed_values=held,
-                        seed=seed, **settings)
+    fit = solve_inverse(_row_scaled(forward, sigma, settings["starts"], 1, 1), targets / sigma,
+                        surrogate.lower, surrogate.upper, np.ones(terms), estimate=mask,
+                        fixed_values=held, seed=seed, **settings)
     k = names.index(target)
     width = surrogate.upper - surrogate.lower
     error = 100.0 * (fit.estimates - truth) / width
     estimates = pd.DataFrame({"sample_id": cases.get("sample_id", pd.Series(range(len(cases)))),
-                              "chi2": fit.misfit.min(axis=1) * len(outputs)})
+                              "treatment": treatment,
+                              "chi2": fit.misfit.min(axis=1) * terms})
     for j, name in enumerate(names):
         estimates[name] = fit.estimates[:, j]
         estimates[f"{name}_reference"] = truth[:, j]
         estimates[f"{name}_error_percent"] = error[:, j]
+        estimates[f"{name}_measured"] = measured[:, list(columns).index(j)] if j in columns \
+            else np.nan
         estimates[f"{name}_held"] = not estimate[j]
     edges = list(clinical["bands"])
     estimates["band"] = severity_band(truth[:, k], edges)
     rows = []
     for label in severity_band_labels(edges):
-        here = estimates["band"] == label
-        row = {"band": label, "cases": int(here.sum()),
-               "clinical_mean_abs_error_percent": float(np.abs(error[here.to_numpy(), k]).mean())
+        here = (estimates["band"] == label).to_numpy()
+        row = {"band": label, "treatment": treatment, "cases": int(here.sum()),
+               "clinical_mean_abs_error_percent": float(np.abs(error[here, k]).mean())
                if here.any() else np.nan,
-               "clinical_max_abs_error_percent": float(np.abs(error[here.to_numpy(), k]).max())
+               "clinical_max_abs_error_percent": float(np.abs(error[here, k]).max())
                if here.any() else np.nan}
         if free_errors is not None:
             free_band = severity_band(free_errors[f"{target}_reference"].to_numpy(float), edges)
@@ -450,32 +554,38 @@ def clinical_inverse(
         rows.append(row)
     bands = pd.DataFrame(rows)
 
-    # the target's profile at a few cases of every band, the held inputs at measured values
+    # the target's profile at the first cases of every finer severity band
+    fine = list(clinical["severity_bands"])
+    fine_band = severity_band(truth[:, k], fine)
     per_band = int(clinical["profile_cases_per_band"])
-    picked = np.concatenate([np.flatnonzero(estimates["band"] == label)[:per_band]
-                             for label in severity_band_labels(edges)]).astype(int)
+    picked = np.concatenate([np.flatnonzero(fine_band == label)[:per_band]
+                             for label in severity_band_labels(fine)]).astype(int)
     if picked.size == 0:
         raise ValueError("config field identifiability.cases: no test case falls in any band "
-                         f"of identifiability.clinical.bands {edges}")
+                         f"of identifiability.clinical.severity_bands {fine}")
     profiled = np.zeros(len(names), bool)
     profiled[k] = True
     points = int(identifiability["profile_points"])
     p_starts = int(identifiability["profile_starts"])
     profiles = profile_likelihood(
         _row_scaled(forward, sigma[picked], p_starts, 1, points),
-        targets[picked] / sigma[picked], np.ones(len(outputs)), surrogate.lower,
-        surrogate.upper, points=points, profiled=profiled, estimate=estimate,
-        fixed_values=held[picked],
+        targets[picked] / sigma[picked], np.ones(terms), surrogate.lower, surrogate.upper,
+        points=points, profiled=profiled, estimate=mask,
+        fixed_values=None if held is None else held[picked],
         solver={**solver, "starts": p_starts,
                 "iterations": identifiability["profile_iterations"]}, seed=seed,
     )  # fmt: skip
     widths = profiles.interval_width_percent()[:, k]
+    threshold_width = float(identifiability["identifiable_width"])
     profile_table = pd.DataFrame({
         "sample_id": estimates["sample_id"].to_numpy()[picked],
         "band": estimates["band"].to_numpy()[picked],
+        "severity_band": fine_band[picked],
         f"{target}_reference": truth[picked, k],
         "profile_width_95_percent": widths,
-        "identifiable": widths <= identifiability["identifiable_width"],
+        "identifiable": widths <= threshold_width,
     })  # fmt: skip
-    return ClinicalInverse(estimates, bands, profiles, profile_table,
+    severity = severity_identifiability(truth[picked, k], widths, fine, threshold_width)
+    severity.table.insert(1, "treatment", treatment)
+    return ClinicalInverse(estimates, bands, profiles, profile_table, severity,
                            {"inverse": fit.seconds, "profiles": profiles.seconds})
