@@ -14,10 +14,12 @@ ARGS ?=
 
 .PHONY: run test bench lint report dry-run clean-results
 
+# --no-compile: pip's byte-compilation of every installed module took 46 of the install's
+# 81 s on 2 cores; Python compiles (and caches) only the modules a run imports, about 5 s.
 $(STAMP): envs/requirements.lock.txt pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -r envs/requirements.lock.txt
+	$(BIN)/python -m pip install --quiet --no-compile -r envs/requirements.lock.txt
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
 

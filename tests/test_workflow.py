@@ -202,6 +202,7 @@ def test_tiny_study_runs_every_stage_and_the_metamodels_do_not_depend_on_cores(r
                  "pah_pre/sensitivity/ensemble.csv", "pah/uq/posterior_diagnostics.csv",
                  "pah/uq/posterior_comparison.csv", "pah/uq/posterior_pairs.png",
                  "pah/inverse/identifiability.csv", "perfusion/inverse/clinical_bands.csv",
+                 "perfusion/inverse/stenosis_identifiability.csv",
                  ):  # fmt: skip
         assert (results / path).stat().st_size > 0, path
     sobol = pd.read_csv(results / "pah" / "sensitivity" / "sobol.csv")

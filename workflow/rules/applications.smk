@@ -153,6 +153,9 @@ rule patient_uq:
     benchmark:
         "benchmarks/rules/patient_uq/uq.tsv"
     threads: UQ["threads"]
+    # the posterior waits for this job; started as soon as its networks exist, the two run
+    # beside the other fits instead of alone at the end of the study
+    priority: 10
     resources:
         mem_mb=measured("patient_uq", "mem_mb"),
         runtime=measured("patient_uq", "runtime"),

@@ -48,6 +48,7 @@ rule patient_posterior:
     benchmark:
         "benchmarks/rules/patient_posterior/posterior.tsv"
     threads: POSTERIOR["threads"]
+    priority: 10
     resources:
         mem_mb=measured("patient_posterior", "mem_mb"),
         runtime=measured("patient_posterior", "runtime"),

@@ -489,7 +489,11 @@ properties:
         type: integer
         minimum: 1
         maximum: 256
-        default: 2
+        default: 1
+        description: >
+          Threads of the patient UQ job. One by default: the job then runs beside the
+          study's one-thread fits (with two it used 1.5 cores on average and waited for
+          both to be free).
   morris:
     type: object
     additionalProperties: false
@@ -621,7 +625,10 @@ properties:
         type: integer
         minimum: 1
         maximum: 256
-        default: 2
+        default: 1
+        description: >
+          Threads of the posterior job (the sampler is one thread: the NumPy forward on
+          batches of 32 walkers gains nothing from more).
   identifiability:
     type: object
     additionalProperties: false
