@@ -124,6 +124,7 @@ rule inverse_problems:
     benchmark:
         "benchmarks/rules/inverse_problems/{model}.tsv"
     threads: CONFIG["surrogates"]["threads"]
+    priority: APPLICATION_PRIORITY
     resources:
         mem_mb=measured("inverse_problems", "mem_mb"),
         runtime=measured("inverse_problems", "runtime"),
@@ -155,7 +156,7 @@ rule patient_uq:
     threads: UQ["threads"]
     # the posterior waits for this job; started as soon as its networks exist, the two run
     # beside the other fits instead of alone at the end of the study
-    priority: 10
+    priority: APPLICATION_PRIORITY
     resources:
         mem_mb=measured("patient_uq", "mem_mb"),
         runtime=measured("patient_uq", "runtime"),

@@ -3,6 +3,7 @@
 import dataclasses
 import functools
 from pathlib import Path
+from types import SimpleNamespace
 
 from metacirc.cluster_resources import ResourceTable, growing
 from metacirc.study_checks import check_applications, uq_method
@@ -273,6 +274,25 @@ def inverse_entries():
     if not CONFIG["inverse"]["enabled"]:
         return []
     return [m for m in CONFIG["inverse"]["models"] if m in MODELS and inverse_method(m)]
+
+
+#: scheduling priority of the jobs that applications wait for (see fit_priority)
+APPLICATION_PRIORITY = 10
+
+
+def fit_priority(wildcards):
+    """Priority of a sweep job: the metamodels that an application chain waits for (the
+    inverse check's, and with it identifiability and the clinical inverse; the patient
+    UQ's and the posterior's) start before the others, so that those chains run beside the
+    remaining fits instead of alone at the end of the study (on 2 cores that tail was
+    4-5 minutes); every other sweep 0."""
+    wanted = {inverse_surrogate(SimpleNamespace(model=m)) for m in inverse_entries()}
+    if UQ["enabled"]:
+        wanted |= {uq_surrogate(role)(wildcards) for role in ("pre_model", "post_model")}
+        if POSTERIOR["enabled"]:
+            wanted.add(posterior_emulator(wildcards))
+    path = f"results/{wildcards.model}/surrogates/{wildcards.method}"
+    return APPLICATION_PRIORITY if path in wanted else 0
 
 
 def cost_entries(wildcards=None):

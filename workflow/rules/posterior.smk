@@ -48,7 +48,7 @@ rule patient_posterior:
     benchmark:
         "benchmarks/rules/patient_posterior/posterior.tsv"
     threads: POSTERIOR["threads"]
-    priority: 10
+    priority: APPLICATION_PRIORITY
     resources:
         mem_mb=measured("patient_posterior", "mem_mb"),
         runtime=measured("patient_posterior", "runtime"),
@@ -93,6 +93,7 @@ rule identifiability:
     benchmark:
         "benchmarks/rules/identifiability/{model}.tsv"
     threads: CONFIG["surrogates"]["threads"]
+    priority: APPLICATION_PRIORITY
     resources:
         mem_mb=measured("identifiability", "mem_mb"),
         runtime=measured("identifiability", "runtime"),
@@ -145,6 +146,7 @@ rule clinical_inverse:
     benchmark:
         "benchmarks/rules/clinical_inverse/{model}.tsv"
     threads: CONFIG["surrogates"]["threads"]
+    priority: APPLICATION_PRIORITY
     resources:
         mem_mb=measured("clinical_inverse", "mem_mb"),
         runtime=measured("clinical_inverse", "runtime"),

@@ -16,6 +16,7 @@ rule fit_surrogates:
     benchmark:
         "benchmarks/rules/fit_surrogates/{model}/{method}.tsv"
     threads: CONFIG["surrogates"]["threads"]
+    priority: fit_priority
     resources:
         mem_mb=measured("fit_surrogates", "mem_mb", "surrogates.mem_mb"),
         runtime=measured("fit_surrogates", "runtime", "surrogates.runtime_min"),
