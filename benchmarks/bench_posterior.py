@@ -33,6 +33,10 @@ from record import record
 REPO = Path(__file__).resolve().parents[1]
 
 
+#: exit status of a benchmark that cannot run here (run_all.py reports it, not as a failure)
+SKIPPED = 77
+
+
 def study_config(study: Path) -> dict:
     path = study / "config" / "config.yaml"
     return validate_config(yaml.safe_load(path.read_text()) if path.exists() else {})
@@ -62,7 +66,9 @@ def main() -> None:
     uq, posterior = config["uq"], config["posterior"]
     folder = args.study / "results" / uq["pre_model"] / "surrogates" / "nn_ensemble"
     if not folder.exists():
-        raise SystemExit(f"{folder} is missing: run `make run` first (or pass --study)")
+        print(f"skipped: {folder} is missing: run `make run` first (or pass --study)",
+              file=sys.stderr)
+        raise SystemExit(SKIPPED)
     ensemble = load_largest(folder, threads=args.threads)
     measured, values, half = measurement_sigma(uq)
     names = ensemble.input_names

@@ -276,7 +276,12 @@ def inverse_entries():
     return [m for m in CONFIG["inverse"]["models"] if m in MODELS and inverse_method(m)]
 
 
-#: scheduling priority of the jobs that applications wait for (see fit_priority)
+#: scheduling priorities (Snakemake runs the ready job of highest priority first; it does
+#: not see the critical path): the data stages first, since every entry's fits wait for
+#: them (at priority 0 the last shards of Models 1 and 3 waited 600 s behind Model 2's
+#: fits, and with them Model 3's whole inverse chain); then the jobs an application
+#: waits for (see fit_priority); everything else 0
+DATA_PRIORITY = 20
 APPLICATION_PRIORITY = 10
 
 

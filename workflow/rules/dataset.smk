@@ -24,6 +24,7 @@ rule filter_physiological:
     benchmark:
         "benchmarks/rules/filter_physiological/{model}.tsv"
     threads: 1
+    priority: DATA_PRIORITY
     resources:
         mem_mb=measured("filter_physiological", "mem_mb"),
         runtime=measured("filter_physiological", "runtime"),
@@ -51,6 +52,7 @@ rule split_dataset:
     benchmark:
         "benchmarks/rules/split_dataset/{model}.tsv"
     threads: 1
+    priority: DATA_PRIORITY
     resources:
         mem_mb=measured("split_dataset", "mem_mb"),
         runtime=measured("split_dataset", "runtime"),

@@ -11,6 +11,7 @@ rule sample_design:
     benchmark:
         "benchmarks/rules/sample_design/{model}.tsv"
     threads: 1
+    priority: DATA_PRIORITY
     resources:
         mem_mb=measured("sample_design", "mem_mb"),
         runtime=measured("sample_design", "runtime"),

@@ -13,6 +13,7 @@ rule scatter_design:
     benchmark:
         "benchmarks/rules/scatter_design/{model}.tsv"
     threads: 1
+    priority: DATA_PRIORITY
     resources:
         mem_mb=measured("scatter_design", "mem_mb"),
         runtime=measured("scatter_design", "runtime"),
@@ -40,6 +41,7 @@ rule simulate_shard:
         "benchmarks/rules/simulate_shard/{model}/{scatteritem}.tsv"
     # a user entry's simulator.threads / mem_mb / runtime_min win over the study's
     threads: lambda wildcards: user_simulator.shard_threads(CONFIG, wildcards.model)
+    priority: DATA_PRIORITY
     resources:
         mem_mb=lambda wildcards, attempt: user_simulator.shard_request(
             CONFIG, wildcards.model, "mem_mb", attempt
@@ -69,6 +71,7 @@ rule merge_shards:
     benchmark:
         "benchmarks/rules/merge_shards/{model}.tsv"
     threads: 1
+    priority: DATA_PRIORITY
     resources:
         mem_mb=measured("merge_shards", "mem_mb"),
         runtime=measured("merge_shards", "runtime"),
