@@ -183,11 +183,15 @@ def test_skipped_inverse_entries_are_warned_about(default_study):
 def test_an_oversized_test_cases_is_warned_about_with_the_test_set_size(default_study):
     config = copy.deepcopy(default_study)
     config["models"]["pah"]["base_samples"] = 16  # (2 x 10 + 2) x 16 = 352 runs
-    config = study(config, inverse={"test_cases": 100})
-    problems, warnings = inverse_problems(config)
+    # the independent test set as large as the held-out rows: 0.2 x 352 = 70 runs
+    problems, warnings = inverse_problems(study(config, inverse={"test_cases": 100}))
     assert problems == []
     assert len(warnings) == 1, warnings
     assert "inverse.test_cases: 100" in warnings[0] and "study entry pah" in warnings[0]
+    assert "at most 70 test samples (70 runs of its test_design" in warnings[0]
+    # without one, the test set is the held-out design rows
+    config["models"]["pah"]["test_design"] = False
+    problems, warnings = inverse_problems(study(config, inverse={"test_cases": 100}))
     assert "at most 70 test samples (352 runs x split.test_fraction 0.2" in warnings[0]
 
 

@@ -147,7 +147,6 @@ def check_shards(config: dict[str, Any], shards: int) -> list[str]:
     since the extra shard jobs are empty.
     """
     from metacirc.parameters import load_parameter_space
-    from metacirc.sampling import design_size
 
     configured = config["simulation"]["shards"]
     origin = (
@@ -163,8 +162,7 @@ def check_shards(config: dict[str, Any], shards: int) -> list[str]:
     for key in enabled_models(config):
         settings = model_settings(config, key)
         space = load_parameter_space(space_file_of(config, key))
-        runs = design_size(len(space.sampled_inputs), settings.base_samples,
-                           settings.second_order)
+        runs = settings.runs(len(space.sampled_inputs))
         if shards > runs:
             warnings.append(
                 f"{origin}: {shards} shards for the {runs} runs of study entry {key}, so "
@@ -181,6 +179,10 @@ def derive_seed(seed: int, *labels: str) -> int:
     """
     keys = [zlib.crc32(label.encode()) for label in labels]
     return int(np.random.SeedSequence([seed, *keys]).generate_state(1)[0])
+
+
+#: The fewest runs of an independent test set whose size follows the design's.
+MIN_TEST_RUNS = 64
 
 
 @dataclass(frozen=True)
@@ -202,11 +204,37 @@ class ModelSettings:
     sampling_seed: int = 0
     split_seed: int = 0
     simulator: dict[str, Any] | None = None
+    design_scheme: str = "saltelli"
+    design_runs: int | None = None
+    test_design: dict[str, Any] | None = None
+    test_seed: int = 0
 
     @property
     def is_user_model(self) -> bool:
         """Whether these are the settings of a user model (they have a ``simulator``)."""
         return self.simulator is not None
+
+    @property
+    def is_saltelli(self) -> bool:
+        """Whether the entry's design is a Saltelli design (the 0D Sobol' indices need one)."""
+        return self.design_scheme == "saltelli"
+
+    def runs(self, n_inputs: int) -> int:
+        """0D runs of the entry's design over ``n_inputs`` sampled inputs."""
+        from metacirc.sampling import design_runs
+
+        return design_runs(self.design_scheme, n_inputs, self.base_samples, self.second_order,
+                           self.design_runs)
+
+    def test_runs(self, n_inputs: int, test_fraction: float) -> int:
+        """0D runs of the entry's independent test set (0 without one): its ``runs``, or
+        as many as the paper's protocol holds out of the design (``test_fraction`` x its
+        runs, at least :data:`MIN_TEST_RUNS`)."""
+        if self.test_design is None:
+            return 0
+        if self.test_design["runs"] is not None:
+            return int(self.test_design["runs"])
+        return max(MIN_TEST_RUNS, round(test_fraction * self.runs(n_inputs)))
 
 
 def model_of(config: dict[str, Any], key: str) -> str:
@@ -231,6 +259,7 @@ def model_settings(config: dict[str, Any], name: str) -> ModelSettings:
     Seeds derive from the key, so two entries of one model get independent designs."""
     own = config["models"].get(name, {})  # a model used only by, e.g., Morris screening
     sampling = config["sampling"]
+    design = own.get("design") or {}
     return ModelSettings(
         name=model_of(config, name),
         variant=own.get("variant"),
@@ -243,7 +272,31 @@ def model_settings(config: dict[str, Any], name: str) -> ModelSettings:
         split_seed=derive_seed(config["seed"], "split", name),
         simulator=copy.deepcopy(own["simulator"]) if own.get("simulator") is not None
         else None,
+        design_scheme=design.get("scheme", "saltelli"),
+        design_runs=design.get("runs"),
+        test_design=test_design_of(config, name),
+        test_seed=derive_seed(config["seed"], "test_design", name),
     )
+
+
+def test_design_of(config: dict[str, Any], key: str) -> dict[str, Any] | None:
+    """The independent test set of study entry ``key`` (``{"scheme", "runs"}``, ``runs``
+    None for the held-out rows' count: :meth:`ModelSettings.test_runs`), or None.
+
+    A built-in entry takes the study's ``test_design`` section unless it sets its own
+    (key by key) or ``test_design: false``; a user entry has one only when it sets its
+    own block, whose missing keys come from the section."""
+    own = config["models"].get(key, {})
+    entry = own.get("test_design")
+    if entry is False:
+        return None
+    if entry is None and own.get("simulator") is not None:
+        return None
+    section = config.get("test_design") or {}
+    merged = {"scheme": section.get("scheme", "sobol"), "runs": section.get("runs")}
+    merged.update(entry or {})
+    runs = merged["runs"]
+    return {"scheme": str(merged["scheme"]), "runs": None if runs is None else int(runs)}
 
 
 def enabled_models(config: dict[str, Any]) -> list[str]:
@@ -297,6 +350,22 @@ def _user_entry_problems(config: dict[str, Any], key: str) -> list[str]:
     return problems
 
 
+def design_problems(config: dict[str, Any], key: str) -> list[str]:
+    """What is wrong with entry ``key``'s ``design`` block that the schema cannot say: a
+    point-set scheme (sobol, lhs) without ``runs``, or ``runs`` beside a saltelli design
+    (whose size comes from ``base_samples``)."""
+    design = config["models"][key].get("design") or {}
+    scheme = design.get("scheme", "saltelli")
+    where = f"config field models.{key}.design"
+    if scheme != "saltelli" and design.get("runs") is None:
+        return [f"{where}.runs: a {scheme!r} design needs its number of 0D runs (an integer "
+                f">= 2); only scheme 'saltelli' takes its size from base_samples"]
+    if scheme == "saltelli" and design.get("runs") is not None:
+        return [f"{where}.runs: a 'saltelli' design has (2d+2)N runs set by base_samples and "
+                f"second_order, not runs; remove runs, or choose scheme 'sobol' or 'lhs'"]
+    return []
+
+
 def check_models(config: dict[str, Any]) -> None:
     """Check what the schema cannot: each entry's model and variant, its parameter-space
     file (for a built-in model, against the shipped file's inputs and outputs), its option
@@ -329,6 +398,8 @@ def check_models(config: dict[str, Any]) -> None:
                 f"must say which model it is; allowed models are {sorted(CATALOG)} (or give "
                 f"it a simulator: block and a space_file to make it a user model)"
             )
+    for key in studied:
+        errors.extend(design_problems(config, key))
     checks = [
         (key, model_settings(config, key).variant, f"models.{key}.variant") for key in studied
     ]

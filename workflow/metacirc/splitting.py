@@ -5,6 +5,12 @@ The pool is the ``ok`` samples (``train_on: converged``) or the physiological on
 ``round(test_fraction · n)`` samples in the test set; the others form the training set in
 permutation order (``train_rank``), so that the training subset of size ``n`` is
 ``train_rank < n``: subsets are nested, and every method sees the same ones.
+
+That held-out part of the design is the paper's protocol. An entry with an independent test
+set (``test_design``: a design of its own, never trained on) is scored on that set's pool
+instead (:func:`independent_test_rows`), and on the held-out rows beside it: a held-out
+Saltelli row shares all coordinates but one with a row of its block that is most likely in
+the training set, so its metrics are optimistic.
 """
 
 from __future__ import annotations
@@ -64,3 +70,15 @@ def training_subset(split: pd.DataFrame, size: int) -> np.ndarray:
     if size > len(train):
         raise ValueError(f"training subset of {size} requested, only {len(train)} training samples")
     return train["sample_id"].to_numpy()[:size]
+
+
+def independent_test_rows(test_dataset: pd.DataFrame, train_on: str) -> pd.DataFrame:
+    """The rows of the independent test set that are scored: its pool (``train_on``, the
+    same rule as the training pool), in ``sample_id`` order."""
+    rows = test_dataset.loc[split_pool(test_dataset, train_on)]
+    if len(rows) < 2:
+        raise ValueError(
+            f"only {len(rows)} usable samples in the independent test set "
+            f"(train_on={train_on!r}, {len(test_dataset)} runs); give test_design more runs"
+        )
+    return rows.sort_values("sample_id", kind="stable").reset_index(drop=True)

@@ -300,8 +300,6 @@ def inverse_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
     ``inverse.entries`` of an entry whose check does not run are ignored. Problems: the
     estimated, fixed and shown inputs of ``inverse.entries``.
     """
-    from metacirc.sampling import design_size
-
     inverse = config["inverse"]
     if not inverse["enabled"]:
         return [], []
@@ -332,15 +330,18 @@ def inverse_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
         if space is None:
             continue
         settings = model_settings(config, key)
-        runs = design_size(len(space.sampled_inputs), settings.base_samples,
-                           settings.second_order)
-        most = max(1, round(fraction * runs))
+        if settings.test_design is not None:
+            most = settings.test_runs(len(space.sampled_inputs), fraction)
+            source = f"{most} runs of its test_design"
+        else:
+            runs = settings.runs(len(space.sampled_inputs))
+            most = max(1, round(fraction * runs))
+            source = f"{runs} runs x split.test_fraction {fraction:g}"
         if inverse["test_cases"] > most:
             warnings.append(
                 f"config field inverse.test_cases: {inverse['test_cases']} problems, but study "
-                f"entry {key} has at most {most} test samples ({runs} runs x "
-                f"split.test_fraction {fraction:g}, fewer after the filter); its inverse "
-                f"check solves at most {most}"
+                f"entry {key} has at most {most} test samples ({source}, fewer after the "
+                f"filter); its inverse check solves at most {most}"
             )
         problems += _inverse_entry_problems(key, inverse["entries"].get(key, {}), space)
     for key, entry in inverse["entries"].items():

@@ -33,7 +33,7 @@ rule sensitivity_analysis:
         pdfs=["results/{model}/sensitivity/heatmap.pdf", "results/{model}/sensitivity/bars.pdf"],
         signal="results/{model}/sensitivity/signal_sobol.parquet",
     params:
-        settings=settings_of("second_order"),
+        settings=settings_of("second_order", "design_scheme"),
         sensitivity=sensitivity_params,
         threads=CONFIG["surrogates"]["threads"],
     log:

@@ -108,13 +108,28 @@ def morris_settings(wildcards):
     return {"trajectories": morris["trajectories"], "levels": morris["levels"], "seed": seed}
 
 
+def has_test_design(model):
+    """Whether study entry ``model`` has an independent test set (``test_design``)."""
+    return model_settings(CONFIG, model).test_design is not None
+
+
+def independent_test_set(wildcards):
+    """Input of the split: the entry's filtered independent test set, or nothing."""
+    if not has_test_design(wildcards.model):
+        return []
+    return f"results/{wildcards.model}/test_design/dataset.parquet"
+
+
 def dataset_targets(model):
-    return [
+    targets = [
         f"results/{model}/dataset.parquet",
         f"results/{model}/filter/removed.csv",
         f"results/{model}/filter/removed.png",
         f"results/{model}/split/split.parquet",
     ]
+    if has_test_design(model):
+        targets += [f"results/{model}/test_design/filter/removed.{ext}" for ext in ("csv", "png")]
+    return targets
 
 
 def morris_targets():
@@ -316,6 +331,7 @@ def cost_entries(wildcards=None):
             "inverse": model in inverse_entries(),
             "estimated_inputs": len(estimated_inputs(
                 CONFIG["inverse"]["entries"].get(model, {}), space)),
+            "scheme": model_settings(CONFIG, model).design_scheme,
         }
     return {"entries": entries, "uq": UQ["enabled"]}
 
@@ -324,6 +340,8 @@ def cost_inputs(wildcards):
     inputs = {}
     for model, entry in cost_entries()["entries"].items():
         inputs[f"{model}_status"] = f"results/{model}/status_counts.csv"
+        if has_test_design(model):
+            inputs[f"{model}_test_status"] = f"results/{model}/test_design/status_counts.csv"
         if entry["metrics"]:
             inputs[f"{model}_timings"] = f"results/{model}/assessment/timings.csv"
         if entry["sensitivity"]:

@@ -34,13 +34,31 @@ rule filter_physiological:
         "../scripts/filter_physiological.py"
 
 
+use rule filter_physiological as filter_test_design with:
+    input:
+        simulations="results/{model}/test_design/simulations.parquet",
+        status="results/{model}/test_design/status_counts.csv",
+        space=space_file,
+    output:
+        dataset="results/{model}/test_design/dataset.parquet",
+        report="results/{model}/test_design/filter/removed.csv",
+        figure="results/{model}/test_design/filter/removed.png",
+    log:
+        "logs/filter_test_design/{model}.log",
+    benchmark:
+        "benchmarks/rules/filter_test_design/{model}.tsv"
+
+
 rule split_dataset:
     input:
         dataset="results/{model}/dataset.parquet",
+        # the independent test set, where the entry has one (test_design)
+        test_dataset=independent_test_set,
     output:
         split="results/{model}/split/split.parquet",
         train="results/{model}/split/train.parquet",
         test="results/{model}/split/test.parquet",
+        design_test="results/{model}/split/design_test.parquet",
         sizes="results/{model}/split/training_sizes.json",
     params:
         test_fraction=CONFIG["split"]["test_fraction"],

@@ -5,7 +5,9 @@ rule sample_design:
         design="results/{model}/design.parquet",
         metadata="results/{model}/design.json",
     params:
-        settings=settings_of("base_samples", "second_order", "sampling_seed"),
+        settings=settings_of(
+            "base_samples", "second_order", "sampling_seed", "design_scheme", "design_runs"
+        ),
     log:
         "logs/sample_design/{model}.log",
     benchmark:
@@ -19,3 +21,30 @@ rule sample_design:
         CONDA_ENV
     script:
         "../scripts/sample_design.py"
+
+
+rule sample_test_design:
+    input:
+        space=space_file,
+    output:
+        design="results/{model}/test_design/design.parquet",
+        metadata="results/{model}/test_design/design.json",
+    params:
+        settings=settings_of(
+            "test_design", "test_seed", "base_samples", "second_order", "design_scheme", "design_runs"
+        ),
+        test_fraction=CONFIG["split"]["test_fraction"],
+    log:
+        "logs/sample_test_design/{model}.log",
+    benchmark:
+        "benchmarks/rules/sample_test_design/{model}.tsv"
+    threads: 1
+    priority: DATA_PRIORITY
+    resources:
+        # a light job, not in the measured table before the test sets' first full study
+        mem_mb=grow(1000),
+        runtime=grow(10),
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/sample_test_design.py"

@@ -79,3 +79,40 @@ rule merge_shards:
         CONDA_ENV
     script:
         "../scripts/merge_shards.py"
+
+
+# The independent test set (test_design) is simulated by the same jobs, in shards of its own.
+use rule scatter_design as scatter_test_design with:
+    input:
+        design="results/{model}/test_design/design.parquet",
+    output:
+        scatter.simulate("results/{{model}}/test_design/shards/{scatteritem}.design.parquet"),
+    log:
+        "logs/scatter_test_design/{model}.log",
+    benchmark:
+        "benchmarks/rules/scatter_test_design/{model}.tsv"
+
+
+use rule simulate_shard as simulate_test_shard with:
+    input:
+        design="results/{model}/test_design/shards/{scatteritem}.design.parquet",
+        space=space_file,
+        simulator=lambda wildcards: user_simulator.shard_needs(CONFIG, wildcards.model),
+    output:
+        "results/{model}/test_design/shards/{scatteritem}.parquet",
+    log:
+        "logs/simulate_test_shard/{model}/{scatteritem}.log",
+    benchmark:
+        "benchmarks/rules/simulate_test_shard/{model}/{scatteritem}.tsv"
+
+
+use rule merge_shards as merge_test_shards with:
+    input:
+        gather.simulate("results/{{model}}/test_design/shards/{scatteritem}.parquet"),
+    output:
+        simulations="results/{model}/test_design/simulations.parquet",
+        status="results/{model}/test_design/status_counts.csv",
+    log:
+        "logs/merge_test_shards/{model}.log",
+    benchmark:
+        "benchmarks/rules/merge_test_shards/{model}.tsv"

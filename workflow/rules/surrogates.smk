@@ -2,11 +2,13 @@ rule fit_surrogates:
     input:
         train="results/{model}/split/train.parquet",
         test="results/{model}/split/test.parquet",
+        design_test="results/{model}/split/design_test.parquet",
         sizes="results/{model}/split/training_sizes.json",
         space=space_file,
     output:
         surrogates=directory("results/{model}/surrogates/{method}"),
         metrics="results/{model}/assessment/methods/{method}.csv",
+        design_metrics="results/{model}/assessment/methods/{method}.design_rows.csv",
         timings="results/{model}/assessment/timings/{method}.csv",
     params:
         settings=settings_of(),
@@ -29,6 +31,10 @@ rule fit_surrogates:
 rule assess_surrogates:
     input:
         metrics=method_metrics,
+        design_metrics=lambda wildcards: [
+            f"results/{wildcards.model}/assessment/methods/{method}.design_rows.csv"
+            for method in SWEPT_METHODS[wildcards.model]
+        ],
         timings=lambda wildcards: [
             f"results/{wildcards.model}/assessment/timings/{method}.csv"
             for method in SWEPT_METHODS[wildcards.model]
@@ -48,6 +54,14 @@ rule assess_surrogates:
             labels={"model": "{model}", "table": "metrics (CSV)"},
         ),
         latex="results/{model}/assessment/metrics.tex",
+        design_metrics="results/{model}/assessment/metrics_design_rows.csv",
+        test_sets=report(
+            "results/{model}/assessment/test_sets.csv",
+            caption="../report/test_sets.rst",
+            category="Metamodels",
+            subcategory="{model}",
+            labels={"model": "{model}", "table": "independent vs held-out test set"},
+        ),
         timings="results/{model}/assessment/timings.csv",
         worst="results/{model}/assessment/worst_samples.csv",
         figures=[

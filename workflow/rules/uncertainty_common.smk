@@ -20,10 +20,12 @@ def std_labels(figure):
 
 
 def ensemble_entries():
-    """Entries whose ensemble Sobol' study runs: the NN ensemble swept, sensitivity on."""
+    """Entries whose ensemble Sobol' study runs: the NN ensemble swept, sensitivity on and
+    a Saltelli design (the study checks the ensemble's intervals against its 0D indices)."""
     if not CONFIG["sensitivity"]["enabled"]:
         return []
-    return [model for model in MODELS if has_method(model, "nn_ensemble")]
+    return [model for model in MODELS if has_method(model, "nn_ensemble")
+            and model_settings(CONFIG, model).is_saltelli]
 
 
 def uncertainty_targets():

@@ -57,6 +57,17 @@ properties:
           $ref: "#/$defs/base_samples"
         second_order:
           type: boolean
+        design:
+          $ref: "#/$defs/design"
+        test_design:
+          description: >
+            This entry's independent test set: a design of its own (`scheme`, `runs`),
+            simulated and filtered like the design, scored by every metamodel and never
+            trained on; false for none. Default: `test_design` for a built-in model, none
+            for a user model (its runs cost real time: give the block to get one).
+          oneOf:
+            - $ref: "#/$defs/test_design"
+            - const: false
         methods:
           type: array
           uniqueItems: true
@@ -152,6 +163,29 @@ properties:
               type: integer
               minimum: 1
               description: Wall time of each of the entry's simulation shards, minutes.
+  test_design:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      The independent test set of every built-in entry (an entry's own `test_design`
+      replaces it, key by key; false for none): `runs` points of their own design and
+      seed, simulated and filtered like the study's design, on which every metamodel is
+      scored and never trained. The paper's protocol (a random `split.test_fraction` of the
+      design's rows) is scored beside it (assessment/metrics_design_rows.csv). Its runs are
+      the assessment's cost, reported apart from the design's.
+    properties:
+      scheme:
+        enum: [sobol, lhs]
+        default: sobol
+        description: The test set's space-filling scheme (see `models.<entry>.design`).
+      runs:
+        type: [integer, "null"]
+        minimum: 2
+        default: null
+        description: >
+          0D runs of the test set (before the physiological filter); null: as many as the
+          paper's protocol holds out (split.test_fraction x the design's runs), at least 64.
   sampling:
     type: object
     additionalProperties: false
@@ -761,6 +795,33 @@ properties:
             default: 2
             description: Random starts of each clinical inverse problem (the other solver settings are those of `inverse`).
 $defs:
+  design:
+    type: object
+    additionalProperties: false
+    description: >
+      How the entry's 0D runs are chosen. saltelli (default): SALib's Saltelli design of
+      base_samples and second_order, the only one the 0D Sobol' indices are computed from;
+      sobol: `runs` points of a scrambled Sobol' sequence; lhs: `runs` points of a Latin
+      hypercube optimised for its centred discrepancy. For sobol and lhs the 0D Sobol'
+      stage is skipped (the metamodels' indices stand) and metamodels train on
+      space-filling points instead of rows of Saltelli blocks.
+    properties:
+      scheme:
+        enum: [saltelli, sobol, lhs]
+        default: saltelli
+      runs:
+        type: integer
+        minimum: 2
+        description: 0D runs of a sobol or lhs design (required there; saltelli takes base_samples).
+  test_design:
+    type: object
+    additionalProperties: false
+    properties:
+      scheme:
+        enum: [sobol, lhs]
+      runs:
+        type: [integer, "null"]
+        minimum: 2
   base_samples:
     description: Base sample size N of the Saltelli design, a power of two.
     enum: [2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192, 16384, 32768, 65536]

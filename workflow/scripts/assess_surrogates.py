@@ -8,6 +8,7 @@ from metacirc.assessment.tables import (
     cap_notes,
     caption_with_caps,
     combine_metrics,
+    test_set_comparison,
     worst_samples,
     write_metrics_latex,
 )
@@ -22,7 +23,17 @@ model_key = snakemake.wildcards.model
 space = build_model(settings_from_dict(snakemake.params.settings)).space
 metrics = combine_metrics([read_table(path) for path in snakemake.input.metrics])
 test = read_table(snakemake.input.test)
-full_size = json.loads(Path(snakemake.input.sizes).read_text())["training_sizes"][-1]
+split_info = json.loads(Path(snakemake.input.sizes).read_text())
+full_size = split_info["training_sizes"][-1]
+design_metrics = combine_metrics([read_table(path) for path in snakemake.input.design_metrics])
+write_table(design_metrics, snakemake.output.design_metrics)
+# the paper's protocol (held-out design rows) beside the test set the figures rest on
+test_sets = {split_info.get("test_set", "design_rows"): (metrics, len(test))}
+if split_info.get("test_set") == "independent":
+    test_sets["design_rows"] = (design_metrics, split_info["design_test_samples"])
+comparison = test_set_comparison(test_sets)
+write_table(comparison, snakemake.output.test_sets)
+log.info("test sets at the largest size:\n%s", comparison.to_string(index=False))
 sweeps = {Path(folder).name: json.loads((Path(folder) / "sweep.json").read_text())
           for folder in snakemake.input.surrogates}  # fmt: skip
 caps = {name: max(sweep["fitted_sizes"], default=0) for name, sweep in sweeps.items()
@@ -36,7 +47,9 @@ write_table(metrics, snakemake.output.metrics)
 write_table(combine_metrics([read_table(path) for path in snakemake.input.timings]),
             snakemake.output.timings)
 write_metrics_latex(metrics, snakemake.output.latex,
-                    caption_with_caps(f"Metamodels of {model_key} on the test set", notes))
+                    caption_with_caps(f"Metamodels of {model_key} on the "
+                                      f"{'independent ' * (len(test_sets) > 1)}test set",
+                                      notes))
 inputs = [p.name for p in space.sampled_inputs]
 write_table(worst_samples(metrics, test, inputs), snakemake.output.worst)
 best = metrics[metrics["n_train"] == full_size].groupby("method")["q2"].min()

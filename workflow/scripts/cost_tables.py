@@ -31,8 +31,14 @@ for key, entry in params["entries"].items():
     seconds = [float(pd.read_csv(path, sep="\t")["s"].iloc[0]) for path in shards]
     runs = int(read_table(inputs[f"{key}_status"])["count"].sum())
     reference = uq["reference"] if uq and uq["model"] == key else None
+    test_runs, test_seconds = 0, 0.0
+    if f"{key}_test_status" in inputs.keys():
+        test_runs = int(read_table(inputs[f"{key}_test_status"])["count"].sum())
+        test_seconds = sum(float(pd.read_csv(path, sep="\t")["s"].iloc[0]) for path in
+                           glob.glob(f"benchmarks/rules/simulate_test_shard/{key}/*.tsv"))
     zero_d_rows.append(zero_d_costs(key, entry["model"], zero_d_run_seconds(seconds, runs), runs,
-                                    sum(seconds), reference, uq, entry["estimated_inputs"]))
+                                    sum(seconds), reference, uq, entry["estimated_inputs"],
+                                    test_runs, test_seconds, entry["scheme"]))
 cost = pd.concat(metamodel_rows, ignore_index=True)
 cost_models = pd.concat(zero_d_rows, ignore_index=True)
 log.info("metamodel costs:\n%s\n0D costs:\n%s", cost.to_string(), cost_models.to_string())

@@ -1,5 +1,5 @@
 """Rule fit_surrogates: one method's training-size sweep on one model, assessed on the test set
-(metrics and, apart, the fit and predict times)."""
+and on the held-out design rows (metrics and, apart, the fit and predict times)."""
 
 from metacirc.rule_logging import log_to
 
@@ -29,7 +29,9 @@ result = run_sweep(
     snakemake.output.surrogates,
     threads=snakemake.threads,
     times_s=getattr(model, "sample_times_s", None),
+    design_test=read_table(snakemake.input.design_test),
 )
 write_json(result.summary(), f"{snakemake.output.surrogates}/sweep.json")
 write_table(result.metrics, snakemake.output.metrics)
+write_table(result.design_metrics, snakemake.output.design_metrics)
 write_table(result.timings, snakemake.output.timings)

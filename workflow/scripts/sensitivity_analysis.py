@@ -23,15 +23,17 @@ scalar = {m: s for m, s in loaded.items() if METHODS[m].targets == "scalars"}
 signal = next((s for m, s in loaded.items() if METHODS[m].targets == "signal"), None)
 result = sensitivity_study(
     model.space, read_table(snakemake.input.design), read_table(snakemake.input.simulations),
-    settings.second_order, scalar, signal, options, options["seed"],
+    settings.second_order, scalar, signal, options, options["seed"], settings.design_scheme,
 )
 write_table(result.table, snakemake.output.table)
 write_latex(result.table, snakemake.output.latex, float_format="%.3f", longtable=True)
 write_table(agreement_table(result.table), snakemake.output.agreement)
-log.info("agreement with the 0D indices:\n%s", agreement_table(result.table).to_string())
+log.info("agreement with the reference indices:\n%s", agreement_table(result.table).to_string())
 write_json({**result.blocks, "seconds": result.seconds}, snakemake.output.blocks)
 plot_sobol_heatmaps(result.table, snakemake.wildcards.model, snakemake.output.heatmap)
 bar_output = options["bar_output"] or model.space.scalar_outputs[0].name
 plot_sobol_bars(result.table, bar_output, snakemake.output.bars)
 signal_table = result.signal_table if result.signal_table is not None else result.table.iloc[:0]
+if result.signal_table is None and model.space.signal_outputs:
+    log.info("no signal indices: no 0D design indices and no signal metamodel")
 write_table(signal_table, snakemake.output.signal)

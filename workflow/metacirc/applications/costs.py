@@ -94,8 +94,15 @@ def zero_d_costs(
     inverse_reference: dict[str, Any] | None,
     uq: dict[str, Any] | None,
     estimated_inputs: int,
+    test_runs: int = 0,
+    test_seconds: float = 0.0,
+    scheme: str = "saltelli",
 ) -> pd.DataFrame:
-    """Rows ``model, task, seconds, how, paper_seconds, ratio`` of the 0D model's costs."""
+    """Rows ``model, task, seconds, how, paper_seconds, ratio`` of the 0D model's costs.
+
+    ``test_runs`` and ``test_seconds``: the entry's independent test set (its shards'
+    wall seconds), the assessment's cost, reported apart from the design's; ``scheme``:
+    the design's scheme (only a Saltelli design gives the 0D Sobol' indices)."""
     paper = PAPER_ZERO_D.get(model, {})
     if inverse_reference:
         inverse_seconds = inverse_reference["seconds_per_problem"]
@@ -112,13 +119,16 @@ def zero_d_costs(
         uq_seconds, uq_how = samples * run_seconds, f"extrapolated: {samples} runs"
     rows = [
         ("one simulation", run_seconds, "measured (one core, in a batch)"),
-        ("sensitivity analysis", design_seconds,
-         f"measured: the {design_runs}-run Saltelli design"),
+        ("sensitivity analysis" if scheme == "saltelli" else "design", design_seconds,
+         f"measured: the {design_runs}-run {scheme} design"),
         ("inverse problem", inverse_seconds, inverse_how),
         ("uncertainty quantification", uq_seconds, uq_how),
         ("UQ of the inverse problem", samples * inverse_seconds,
          f"extrapolated: {samples} inverse problems"),
     ]
+    if test_runs:
+        rows.append(("assessment (independent test set)", test_seconds,
+                     f"measured: the {test_runs}-run test design"))
     table = pd.DataFrame(rows, columns=["task", "seconds", "how"])
     table.insert(0, "model", key)
     table["paper_seconds"] = [paper.get(task, np.nan) for task in table["task"]]

@@ -11,6 +11,9 @@
 Each metamodel's rows are labelled with its method name. For a model with a signal
 (Model 3), the indices of every time sample too: ``0d`` from the simulated signals and
 the signal metamodel's (``lstm``, else ``nn_signal``), labelled with its name.
+The 0D indices need a Saltelli design: an entry whose design is a point set (``sobol``,
+``lhs``) has none, and the metamodels' indices stand (the PCE's from its coefficients),
+their agreement then measured against the PCE's.
 The 0D indices are those of the model over the whole input box (every converged run);
 the metamodels were trained on the study's training pool (``filter.train_on``), so where
 that pool is the physiological subset, the metamodels extrapolate to the rest of the box.
@@ -60,12 +63,14 @@ def sensitivity_study(
     signal_surrogate: Surrogate | None,
     settings: dict[str, Any],
     seed: int,
+    scheme: str = "saltelli",
 ) -> SensitivityResult:
     """Indices of every scalar output from the 0D design and from ``surrogates``
     (method name -> its full-size metamodel, e.g. ``{"nn": ..., "pce": ...}``; analytic
     for a method with ``analytic_sobol``, else from a Saltelli design of
     ``nn_base_samples``); ``settings`` holds ``nn_base_samples``,
-    ``bootstrap_resamples`` and ``conf_level``. Sources are the method names."""
+    ``bootstrap_resamples`` and ``conf_level``. Sources are the method names.
+    ``scheme``: the design's; any other than ``saltelli`` gives no 0D indices."""
     problem = space.salib_problem()
     names = problem["names"]
     scalars = [o.name for o in space.scalar_outputs]
@@ -74,13 +79,21 @@ def sensitivity_study(
         "num_resamples": settings["bootstrap_resamples"],
     }
     seconds: dict[str, float] = {}
-    start = time.perf_counter()
-    zero_d, blocks = sobol_from_design(
-        design, simulations, problem, scalars, second_order, seed, **bootstrap
-    )
-    seconds["0d"] = time.perf_counter() - start
-    log.info("0d: %d of %d base-sample blocks kept", blocks["blocks_kept"], blocks["blocks_total"])
-    tables = [zero_d.assign(source="0d")]
+    saltelli = scheme == "saltelli"
+    tables = []
+    if saltelli:
+        start = time.perf_counter()
+        zero_d, blocks = sobol_from_design(
+            design, simulations, problem, scalars, second_order, seed, **bootstrap
+        )
+        seconds["0d"] = time.perf_counter() - start
+        log.info("0d: %d of %d base-sample blocks kept", blocks["blocks_kept"],
+                 blocks["blocks_total"])
+        tables.append(zero_d.assign(source="0d"))
+    else:
+        blocks = {"zero_d": f"skipped: a {scheme} design is no Saltelli design; the "
+                            f"metamodels' indices stand"}
+        log.info("0d indices skipped (%s design); the metamodels' indices stand", scheme)
     for method, surrogate in surrogates.items():
         start = time.perf_counter()
         if METHODS[method].analytic_sobol:
@@ -98,12 +111,14 @@ def sensitivity_study(
     signals = [o for o in space.outputs if o.size > 1]
     if signals:
         columns = signals[0].columns
-        start = time.perf_counter()
-        signal_0d, _ = sobol_from_design(
-            design, simulations, problem, columns, second_order, seed, **bootstrap
-        )
-        parts = [signal_0d.assign(source="0d")]
-        seconds["signal_0d"] = time.perf_counter() - start
+        parts = []
+        if saltelli:
+            start = time.perf_counter()
+            signal_0d, _ = sobol_from_design(
+                design, simulations, problem, columns, second_order, seed, **bootstrap
+            )
+            parts.append(signal_0d.assign(source="0d"))
+            seconds["signal_0d"] = time.perf_counter() - start
         if signal_surrogate is not None:
             start = time.perf_counter()
             signal_nn = sobol_indices(
@@ -112,8 +127,9 @@ def sensitivity_study(
             )  # fmt: skip
             parts.append(signal_nn.assign(source=signal_surrogate.method_name))
             seconds[f"signal_{signal_surrogate.method_name}"] = time.perf_counter() - start
-        signal_table = pd.concat(parts, ignore_index=True)
-        signal_table = signal_table[["source", *[c for c in signal_table if c != "source"]]]
+        if parts:
+            signal_table = pd.concat(parts, ignore_index=True)
+            signal_table = signal_table[["source", *[c for c in signal_table if c != "source"]]]
     log.info("seconds per source: %s", seconds)
     return SensitivityResult(table, signal_table, blocks, seconds)
 
@@ -137,6 +153,13 @@ def agreement(table: pd.DataFrame, source: str, reference: str = "0d") -> dict[s
 
 
 def agreement_table(table: pd.DataFrame) -> pd.DataFrame:
-    """:func:`agreement` of every metamodel source of ``table`` with the 0D indices."""
-    sources = [s for s in dict.fromkeys(table["source"]) if s != "0d"]
-    return pd.DataFrame([agreement(table, source) for source in sources])
+    """:func:`agreement` of every metamodel source of ``table`` with the 0D indices or,
+    where the design gave none (a point-set design), with the first source with analytic
+    indices (the PCE's); empty where there is neither."""
+    present = list(dict.fromkeys(table["source"]))
+    analytic = [s for s in present if s in METHODS and METHODS[s].analytic_sobol]
+    reference = "0d" if "0d" in present else next(iter(analytic), None)
+    if reference is None:
+        return pd.DataFrame(columns=["source", "reference", "mean_abs_difference"])
+    return pd.DataFrame([agreement(table, source, reference)
+                         for source in present if source != reference])

@@ -75,6 +75,8 @@ class SweepResult:
     skipped_sizes: list[int] = field(default_factory=list)
     timings: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=TIMING_COLUMNS))
     max_train: int | None = None
+    #: the same metrics on the held-out design rows (the paper's protocol), where asked
+    design_metrics: pd.DataFrame | None = None
 
     @property
     def capped(self) -> bool:
@@ -98,12 +100,15 @@ def run_sweep(
     directory: str | Path,
     threads: int = 1,
     times_s: np.ndarray | None = None,
+    design_test: pd.DataFrame | None = None,
 ) -> SweepResult:
     """Fit ``method`` at every size of ``sizes`` and assess it on ``test``.
 
     ``seed_of_size(n)`` gives the seed of the fit at size ``n``. ``times_s`` are the
     sample times of the signal (for its scalar features), when the method predicts one;
     ``None``: the signal's own time grid in ``space`` (if it declares one).
+    ``design_test``: the held-out rows of the design, assessed too (the paper's protocol,
+    beside an independent ``test``), in :attr:`SweepResult.design_metrics`.
     """
     targets = sweep_targets(space, method)
     if targets is None:
@@ -116,6 +121,7 @@ def run_sweep(
     names = [p.name for p in inputs]
     directory = Path(directory)
     frames = []
+    design_frames = []
     timings = []
     fitted: list[int] = []
     if settings.get("sizes") == "largest" and sizes:  # e.g. nn_ensemble: the full size only
@@ -136,6 +142,12 @@ def run_sweep(
         table.insert(0, "n_train", n)
         table.insert(0, "method", method)
         frames.append(table.reindex(columns=SWEEP_COLUMNS))
+        if design_test is not None:
+            design_table = _assess(space, design_test, surrogate.predict(design_test[names]),
+                                   targets, times_s)
+            design_table.insert(0, "n_train", n)
+            design_table.insert(0, "method", method)
+            design_frames.append(design_table.reindex(columns=SWEEP_COLUMNS))
         timings.append({"method": method, "n_train": n, "fit_seconds": surrogate.fit_seconds,
                         "predict_seconds": surrogate.predict_seconds})
         fitted.append(n)
@@ -155,10 +167,14 @@ def run_sweep(
                     method, skipped, cap)
     elif skipped:
         log.info("%s: sizes %s skipped (max_train %s)", method, skipped, cap)
-    metrics = (pd.concat(frames, ignore_index=True) if frames
-               else pd.DataFrame(columns=SWEEP_COLUMNS))
-    return SweepResult(metrics, fitted, skipped, pd.DataFrame(timings, columns=TIMING_COLUMNS),
-                       None if cap is None else int(cap))
+    def combined(parts: list[pd.DataFrame]) -> pd.DataFrame:
+        return (pd.concat(parts, ignore_index=True) if parts
+                else pd.DataFrame(columns=SWEEP_COLUMNS))
+
+    return SweepResult(combined(frames), fitted, skipped,
+                       pd.DataFrame(timings, columns=TIMING_COLUMNS),
+                       None if cap is None else int(cap),
+                       combined(design_frames) if design_test is not None else None)
 
 
 def _assess(

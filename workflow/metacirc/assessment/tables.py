@@ -90,3 +90,40 @@ def caption_with_caps(caption: str, notes: dict[str, str]) -> str:
     if not notes:
         return caption
     return caption + ". " + "; ".join(notes.values()).replace("_", "\\_")
+
+
+#: The columns of :func:`test_set_comparison`'s table.
+TEST_SET_COLUMNS = ["method", "n_train", "test_set", "test_samples", "lowest_q2",
+                    "worst_p99_rel_error", "worst_max_rel_error"]
+
+
+def _worst(metrics: pd.DataFrame) -> dict[str, float]:
+    """Lowest Q² over the outputs that vary, and the worst relative errors over those
+    that neither cross zero nor stay constant (a relative error means nothing there)."""
+    varying = metrics[~metrics["constant"].fillna(False).astype(bool)]
+    relative = varying[~varying["crosses_zero"].fillna(False).astype(bool)]
+    return {"lowest_q2": float(varying["q2"].min()),
+            "worst_p99_rel_error": float(relative["p99_rel_error"].max()),
+            "worst_max_rel_error": float(relative["max_rel_error"].max())}
+
+
+def test_set_comparison(
+    sets: dict[str, tuple[pd.DataFrame, int]],
+) -> pd.DataFrame:
+    """Each method at its largest fitted size on each test set, side by side.
+
+    ``sets``: test-set name (``independent``, ``design_rows``) -> (its metrics table, its
+    number of samples). Where the design rows score better than an independent set, their
+    metrics were optimistic."""
+    rows = []
+    for name, (metrics, samples) in sets.items():
+        for method, of_method in metrics.groupby("method", sort=False):
+            largest = int(of_method["n_train"].max())
+            rows.append({"method": method, "n_train": largest, "test_set": name,
+                         "test_samples": samples,
+                         **_worst(of_method[of_method["n_train"] == largest])})
+    table = pd.DataFrame(rows, columns=TEST_SET_COLUMNS)
+    order = {m: k for k, m in enumerate(dict.fromkeys(table["method"]))}
+    return (table.assign(_order=table["method"].map(order))
+            .sort_values(["_order", "test_set"], kind="stable")
+            .drop(columns="_order").reset_index(drop=True))
