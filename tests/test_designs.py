@@ -89,8 +89,9 @@ def test_design_runs_and_the_scheme_dispatch():
     assert design_runs("lhs", 3, 8, True, 33) == 33
     with pytest.raises(ValueError, match="needs its number of runs"):
         design_runs("sobol", 3, 8, True, None)
-    with pytest.raises(ValueError, match=r"unknown design scheme 'adaptive'.*'saltelli'"):
-        design_runs("adaptive", 3, 8, True, 10)
+    assert design_runs("adaptive", 3, 8, True, 70) == 70  # the runs it made
+    with pytest.raises(ValueError, match=r"unknown design scheme 'halton'.*'saltelli'"):
+        design_runs("halton", 3, 8, True, 10)
     with pytest.raises(ValueError, match="at least 2 runs"):
         point_set_design(_space(), "sobol", 1, seed=0)
     assert len(study_design(_space(), "saltelli", 8, False, None, 1)) == 40
@@ -103,7 +104,8 @@ def test_design_runs_and_the_scheme_dispatch():
 @pytest.mark.parametrize(
     ("design", "field", "allowed"),
     [
-        ({"scheme": "adaptive"}, "models.pah.design.scheme", "'saltelli', 'sobol', 'lhs'"),
+        ({"scheme": "halton"}, "models.pah.design.scheme",
+         "'saltelli', 'sobol', 'lhs', 'adaptive'"),
         ({"scheme": "sobol", "runs": 1}, "models.pah.design.runs", "minimum"),
         ({"scheme": "sobol", "size": 10}, "models.pah.design", "size"),
     ],
@@ -121,6 +123,14 @@ def test_a_bad_design_block_is_rejected_naming_its_field(default_config, design,
     [
         ({"scheme": "lhs"}, r"models\.pah\.design\.runs: a 'lhs' design needs its number"),
         ({"scheme": "saltelli", "runs": 100}, r"models\.pah\.design\.runs: a 'saltelli' design"),
+        ({"scheme": "adaptive", "initial": 100, "batch": 50},
+         r"models\.pah\.design\.budget: an 'adaptive' design needs budget"),
+        ({"scheme": "adaptive", "initial": 100, "batch": 50, "budget": 60},
+         r"models\.pah\.design\.budget: 60 runs is below models\.pah\.design\.initial"),
+        ({"scheme": "adaptive", "initial": 100, "batch": 50, "budget": 200, "runs": 9},
+         r"models\.pah\.design\.runs: an 'adaptive' design spends budget"),
+        ({"scheme": "sobol", "runs": 100, "batch": 50},
+         r"models\.pah\.design\.batch: only an 'adaptive' design takes batch"),
     ],
 )
 def test_runs_must_fit_the_scheme_before_any_job(default_config, design, expected):

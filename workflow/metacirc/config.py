@@ -206,6 +206,7 @@ class ModelSettings:
     simulator: dict[str, Any] | None = None
     design_scheme: str = "saltelli"
     design_runs: int | None = None
+    adaptive: dict[str, Any] | None = None
     test_design: dict[str, Any] | None = None
     test_seed: int = 0
 
@@ -219,10 +220,18 @@ class ModelSettings:
         """Whether the entry's design is a Saltelli design (the 0D Sobol' indices need one)."""
         return self.design_scheme == "saltelli"
 
+    @property
+    def is_adaptive(self) -> bool:
+        """Whether the entry's design is chosen in waves (``scheme: adaptive``)."""
+        return self.design_scheme == "adaptive"
+
     def runs(self, n_inputs: int) -> int:
-        """0D runs of the entry's design over ``n_inputs`` sampled inputs."""
+        """0D runs of the entry's design over ``n_inputs`` sampled inputs (an adaptive
+        design's budget: the most it runs)."""
         from metacirc.sampling import design_runs
 
+        if self.is_adaptive:
+            return int((self.adaptive or {})["budget"])
         return design_runs(self.design_scheme, n_inputs, self.base_samples, self.second_order,
                            self.design_runs)
 
@@ -274,6 +283,8 @@ def model_settings(config: dict[str, Any], name: str) -> ModelSettings:
         else None,
         design_scheme=design.get("scheme", "saltelli"),
         design_runs=design.get("runs"),
+        adaptive={k: v for k, v in design.items() if k != "scheme"}
+        if design.get("scheme") == "adaptive" else None,
         test_design=test_design_of(config, name),
         test_seed=derive_seed(config["seed"], "test_design", name),
     )
@@ -352,11 +363,29 @@ def _user_entry_problems(config: dict[str, Any], key: str) -> list[str]:
 
 def design_problems(config: dict[str, Any], key: str) -> list[str]:
     """What is wrong with entry ``key``'s ``design`` block that the schema cannot say: a
-    point-set scheme (sobol, lhs) without ``runs``, or ``runs`` beside a saltelli design
-    (whose size comes from ``base_samples``)."""
+    point-set scheme (sobol, lhs) without ``runs``, ``runs`` beside a saltelli design
+    (whose size comes from ``base_samples``), an adaptive design without ``initial``,
+    ``batch`` or ``budget`` or with a budget below ``initial``, or an adaptive setting
+    under another scheme."""
     design = config["models"][key].get("design") or {}
     scheme = design.get("scheme", "saltelli")
     where = f"config field models.{key}.design"
+    adaptive_keys = ("initial", "batch", "budget", "candidates", "target", "emulator_runs")
+    if scheme == "adaptive":
+        from metacirc.adaptive import adaptive_problems
+
+        missing = [k for k in ("initial", "batch", "budget") if design.get(k) is None]
+        if missing:
+            return [f"{where}.{k}: an 'adaptive' design needs {k} (an integer; see "
+                    f"config/README.md)" for k in missing]
+        if design.get("runs") is not None:
+            return [f"{where}.runs: an 'adaptive' design spends budget, not runs; remove runs"]
+        return [f"config field {problem}"
+                for problem in adaptive_problems(design, f"models.{key}.design")]
+    stray = [k for k in adaptive_keys if design.get(k) is not None]
+    if stray:
+        return [f"{where}.{stray[0]}: only an 'adaptive' design takes {stray[0]} (scheme is "
+                f"{scheme!r}); remove it, or choose scheme 'adaptive'"]
     if scheme != "saltelli" and design.get("runs") is None:
         return [f"{where}.runs: a {scheme!r} design needs its number of 0D runs (an integer "
                 f">= 2); only scheme 'saltelli' takes its size from base_samples"]

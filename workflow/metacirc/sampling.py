@@ -29,8 +29,9 @@ from scipy.stats import qmc
 
 from metacirc.parameters import ParameterSpace
 
-#: The design schemes, in the order the config lists them.
-SCHEMES = ("saltelli", "sobol", "lhs")
+#: The design schemes, in the order the config lists them (``adaptive``: waves of runs,
+#: :mod:`metacirc.adaptive`).
+SCHEMES = ("saltelli", "sobol", "lhs", "adaptive")
 #: The schemes whose design is a plain point set of ``runs`` points.
 POINT_SET_SCHEMES = ("sobol", "lhs")
 
@@ -45,7 +46,7 @@ def design_runs(scheme: str, n_inputs: int, base_samples: int, second_order: boo
     """Number of 0D runs of a design of ``scheme`` (``runs`` for a point-set scheme)."""
     if scheme == "saltelli":
         return design_size(n_inputs, base_samples, second_order)
-    if scheme in POINT_SET_SCHEMES:
+    if scheme in (*POINT_SET_SCHEMES, "adaptive"):
         if runs is None:
             raise ValueError(f"a {scheme!r} design needs its number of runs")
         return int(runs)
@@ -116,6 +117,8 @@ SCHEME_DESCRIPTIONS = {
     "saltelli": "saltelli (SALib.sample.sobol, scrambled Sobol' sequence)",
     "sobol": "sobol (scipy.stats.qmc.Sobol, scrambled)",
     "lhs": "lhs (scipy.stats.qmc.LatinHypercube, optimization random-cd)",
+    "adaptive": "adaptive (waves: a scrambled Sobol' wave 0, then GP-spread batches; "
+                "metacirc.adaptive)",
 }
 
 
@@ -135,8 +138,9 @@ def design_metadata(
         }
     else:
         total = design_runs(scheme, d, base_samples, second_order, runs)
-        sizes = {"n_inputs": d, "runs": total,
-                 "balanced": scheme != "sobol" or total & (total - 1) == 0}
+        sizes = {"n_inputs": d, "runs": total}
+        if scheme == "sobol":  # a Sobol' sequence is balanced at a power of two
+            sizes["balanced"] = total & (total - 1) == 0
     return {
         "model": space.name,
         "variant": variant,

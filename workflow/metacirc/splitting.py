@@ -34,11 +34,14 @@ def split_pool(dataset: pd.DataFrame, train_on: str) -> np.ndarray:
 
 
 def train_test_split(
-    dataset: pd.DataFrame, test_fraction: float, seed: int, train_on: str
+    dataset: pd.DataFrame, test_fraction: float, seed: int, train_on: str,
+    ordered: bool = False,
 ) -> pd.DataFrame:
     """Table ``sample_id, subset ('train'|'test'), train_rank`` over the pool, by ``sample_id``.
 
-    ``train_rank`` is the position in the nested training order (``-1`` for test samples).
+    ``train_rank`` is the position in the nested training order (``-1`` for test samples):
+    the seeded permutation's, or with ``ordered`` the design's own (``sample_id``) order,
+    for designs whose prefixes are designs too (a Sobol' sequence, adaptive waves).
     """
     if not 0.0 < test_fraction < 1.0:
         raise ValueError(f"test_fraction must lie strictly between 0 and 1, got {test_fraction}")
@@ -52,7 +55,8 @@ def train_test_split(
     subset = np.full(ids.size, "train", dtype=object)
     rank = np.full(ids.size, -1, dtype=np.int64)
     subset[order[:n_test]] = "test"
-    rank[order[n_test:]] = np.arange(ids.size - n_test)
+    training = np.sort(order[n_test:]) if ordered else order[n_test:]
+    rank[training] = np.arange(ids.size - n_test)
     split = pd.DataFrame({"sample_id": ids, "subset": subset.astype(str), "train_rank": rank})
     return split.sort_values("sample_id", kind="stable").reset_index(drop=True)
 

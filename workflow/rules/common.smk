@@ -69,8 +69,31 @@ for warning in check_shards(CONFIG, len(scatter.simulate("{scatteritem}"))):
     logger.warning(warning)
 
 
+def _any_of(names):
+    """A wildcard pattern matching exactly ``names`` (none: a pattern that matches nothing)."""
+    return "|".join(sorted(names)) or "(?!)"
+
+
+ALL_ENTRIES = _any_of(set(CONFIG["models"]) | {CONFIG["morris"]["model"]})
+#: Entries whose design is adaptive (workflow/rules/adaptive.smk assembles their design and
+#: simulations from waves) and the others (sample_design and merge_shards make them).
+ADAPTIVE_ENTRIES = _any_of(m for m in MODELS if model_settings(CONFIG, m).is_adaptive)
+SAMPLED_ENTRIES = _any_of(
+    (set(CONFIG["models"]) | {CONFIG["morris"]["model"]})
+    - {m for m in MODELS if model_settings(CONFIG, m).is_adaptive}
+)
+
+
+def adaptive_waves(model):
+    """Number of waves of an adaptive entry's design (wave 0 included)."""
+    from metacirc.adaptive import AdaptiveSettings
+
+    return AdaptiveSettings.from_config(model_settings(CONFIG, model).adaptive).waves
+
+
 wildcard_constraints:
-    model="|".join(sorted(set(CONFIG["models"]) | {CONFIG["morris"]["model"]})),
+    wave=r"\d+",
+    model=ALL_ENTRIES,
     # every method swept somewhere: an entry's own `methods` may name one the global list lacks
     method="|".join(sorted({m for swept in SWEPT_METHODS.values() for m in swept})) or "no_method",
     scatteritem=r"\d+-of-\d+",

@@ -65,6 +65,9 @@ rule split_dataset:
         training_sizes=CONFIG["split"]["training_sizes"],
         train_on=CONFIG["filter"]["train_on"],
         seed=lambda wildcards: model_settings(CONFIG, wildcards.model).split_seed,
+        # nested training subsets in the design's order where its prefixes are designs too
+        ordered=lambda wildcards: model_settings(CONFIG, wildcards.model).design_scheme
+        in ("sobol", "adaptive"),
     log:
         "logs/split_dataset/{model}.log",
     benchmark:

@@ -10,6 +10,8 @@ rule sample_design:
         ),
     log:
         "logs/sample_design/{model}.log",
+    wildcard_constraints:
+        model=SAMPLED_ENTRIES,
     benchmark:
         "benchmarks/rules/sample_design/{model}.tsv"
     threads: 1

@@ -68,6 +68,8 @@ rule merge_shards:
         ),
     log:
         "logs/merge_shards/{model}.log",
+    wildcard_constraints:
+        model=SAMPLED_ENTRIES,
     benchmark:
         "benchmarks/rules/merge_shards/{model}.tsv"
     threads: 1
@@ -114,5 +116,7 @@ use rule merge_shards as merge_test_shards with:
         status="results/{model}/test_design/status_counts.csv",
     log:
         "logs/merge_test_shards/{model}.log",
+    wildcard_constraints:
+        model=ALL_ENTRIES,
     benchmark:
         "benchmarks/rules/merge_test_shards/{model}.tsv"

@@ -802,17 +802,49 @@ $defs:
       How the entry's 0D runs are chosen. saltelli (default): SALib's Saltelli design of
       base_samples and second_order, the only one the 0D Sobol' indices are computed from;
       sobol: `runs` points of a scrambled Sobol' sequence; lhs: `runs` points of a Latin
-      hypercube optimised for its centred discrepancy. For sobol and lhs the 0D Sobol'
-      stage is skipped (the metamodels' indices stand) and metamodels train on
-      space-filling points instead of rows of Saltelli blocks.
+      hypercube optimised for its centred discrepancy; adaptive: waves of runs, wave 0 a
+      Sobol' design of `initial` runs, each later wave `batch` runs where a GP emulator's
+      spread is largest, weighed by the chance of a converged, physiological run and kept
+      apart (workflow/metacirc/adaptive.py), until `budget` runs or `target`. For any scheme
+      but saltelli the 0D Sobol' stage is skipped (the metamodels' indices stand) and
+      metamodels train on space-filling or chosen points instead of rows of Saltelli
+      blocks; sobol and adaptive training subsets follow the design's order.
     properties:
       scheme:
-        enum: [saltelli, sobol, lhs]
+        enum: [saltelli, sobol, lhs, adaptive]
         default: saltelli
       runs:
         type: integer
         minimum: 2
         description: 0D runs of a sobol or lhs design (required there; saltelli takes base_samples).
+      initial:
+        type: integer
+        minimum: 2
+        description: adaptive only (required). Runs of wave 0, a scrambled Sobol' design.
+      batch:
+        type: integer
+        minimum: 1
+        description: adaptive only (required). Runs of each later wave, chosen by the emulator.
+      budget:
+        type: integer
+        minimum: 2
+        description: >
+          adaptive only (required). 0D runs in all waves, failed runs included; at least
+          `initial`.
+      candidates:
+        type: integer
+        minimum: 1
+        description: adaptive only. Candidate points scored per wave (default 4096).
+      target:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        description: >
+          adaptive only. Stop once the emulator's spread-estimated 99th-percentile relative
+          error is at most this (null, the default: spend the budget).
+      emulator_runs:
+        type: integer
+        minimum: 10
+        description: adaptive only. The most runs each wave's GP is fitted on (default 500).
   test_design:
     type: object
     additionalProperties: false

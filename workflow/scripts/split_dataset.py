@@ -8,7 +8,8 @@ from metacirc.splitting import independent_test_rows, train_test_split, training
 log = log_to(snakemake.log[0])
 dataset = read_table(snakemake.input.dataset)
 train_on = snakemake.params.train_on
-split = train_test_split(dataset, snakemake.params.test_fraction, snakemake.params.seed, train_on)
+split = train_test_split(dataset, snakemake.params.test_fraction, snakemake.params.seed, train_on,
+                         snakemake.params.ordered)
 sizes = training_sizes(split, snakemake.params.training_sizes)
 rows = dataset.set_index("sample_id")
 write_table(split, snakemake.output.split)
@@ -27,5 +28,6 @@ write_table(test, snakemake.output.test)
 log.info("%d train, %d held-out design rows; test set %s (%d samples); training sizes %s",
          len(subsets["train"]), len(subsets["test"]), test_set, len(test), sizes)
 write_json({"training_sizes": sizes, "train_on": train_on, "test_set": test_set,
+            "training_order": "design" if snakemake.params.ordered else "random",
             "test_samples": len(test), "design_test_samples": len(subsets["test"])},
            snakemake.output.sizes)

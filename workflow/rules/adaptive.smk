@@ -1,0 +1,141 @@
+# Adaptive designs (models.<entry>.design.scheme: adaptive): waves of 0D runs, each wave's
+# design proposed from all runs before it (workflow/metacirc/adaptive.py), simulated in
+# shards by the same jobs as any design, then assembled into the entry's design and
+# simulations. The number of waves is fixed by the budget, so the DAG is known before any
+# job runs; a wave after the design stopped (its target met) proposes no run.
+
+
+def wave_inputs(kind):
+    """Input function: the ``kind`` files (``simulations.parquet``, ``wave.json``) of every
+    wave before the job's."""
+    return lambda wildcards: [f"results/{wildcards.model}/waves/{k}/{kind}"
+                              for k in range(int(wildcards.wave))]
+
+
+def adaptive_params(wildcards):
+    """Rule params of one wave's proposal: the entry's adaptive settings, filter, seed."""
+    settings = model_settings(CONFIG, wildcards.model)
+    return {"adaptive": settings.adaptive, "train_on": CONFIG["filter"]["train_on"],
+            "seed": derive_seed(CONFIG["seed"], "adaptive", wildcards.model, wildcards.wave)}
+
+
+rule propose_wave:
+    input:
+        space=space_file,
+        simulations=wave_inputs("simulations.parquet"),
+        summaries=wave_inputs("wave.json"),
+        # the independent test set measures each wave's emulator (where the entry has one)
+        test_dataset=lambda wildcards: (
+            f"results/{wildcards.model}/test_design/dataset.parquet"
+            if has_test_design(wildcards.model) else []
+        ),
+    output:
+        design="results/{model}/waves/{wave}/design.parquet",
+        summary="results/{model}/waves/{wave}/wave.json",
+    params:
+        settings=settings_of("filter_ranges"),
+        wave=adaptive_params,
+    log:
+        "logs/propose_wave/{model}/{wave}.log",
+    benchmark:
+        "benchmarks/rules/propose_wave/{model}/{wave}.tsv"
+    # one thread: the GP fits and the forest give the same wave bit for bit whatever --cores
+    threads: 1
+    priority: DATA_PRIORITY
+    resources:
+        mem_mb=grow(2000),
+        runtime=grow(30),
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/propose_wave.py"
+
+
+use rule scatter_design as scatter_wave with:
+    input:
+        design="results/{model}/waves/{wave}/design.parquet",
+    output:
+        scatter.simulate("results/{{model}}/waves/{{wave}}/shards/{scatteritem}.design.parquet"),
+    log:
+        "logs/scatter_wave/{model}/{wave}.log",
+    benchmark:
+        "benchmarks/rules/scatter_wave/{model}/{wave}.tsv"
+
+
+use rule simulate_shard as simulate_wave_shard with:
+    input:
+        design="results/{model}/waves/{wave}/shards/{scatteritem}.design.parquet",
+        space=space_file,
+        simulator=lambda wildcards: user_simulator.shard_needs(CONFIG, wildcards.model),
+    output:
+        "results/{model}/waves/{wave}/shards/{scatteritem}.parquet",
+    log:
+        "logs/simulate_wave_shard/{model}/{wave}/{scatteritem}.log",
+    benchmark:
+        "benchmarks/rules/simulate_wave_shard/{model}/{wave}/{scatteritem}.tsv"
+
+
+use rule merge_shards as merge_wave_shards with:
+    input:
+        gather.simulate("results/{{model}}/waves/{{wave}}/shards/{scatteritem}.parquet"),
+    output:
+        simulations="results/{model}/waves/{wave}/simulations.parquet",
+        status="results/{model}/waves/{wave}/status_counts.csv",
+    log:
+        "logs/merge_wave_shards/{model}/{wave}.log",
+    wildcard_constraints:
+        model=ALL_ENTRIES,
+    benchmark:
+        "benchmarks/rules/merge_wave_shards/{model}/{wave}.tsv"
+
+
+rule assemble_waves:
+    input:
+        designs=lambda wildcards: [f"results/{wildcards.model}/waves/{k}/design.parquet"
+                                   for k in range(adaptive_waves(wildcards.model))],
+        simulations=lambda wildcards: [f"results/{wildcards.model}/waves/{k}/simulations.parquet"
+                                       for k in range(adaptive_waves(wildcards.model))],
+        summaries=lambda wildcards: [f"results/{wildcards.model}/waves/{k}/wave.json"
+                                     for k in range(adaptive_waves(wildcards.model))],
+        space=space_file,
+    output:
+        design="results/{model}/design.parquet",
+        metadata="results/{model}/design.json",
+        simulations="results/{model}/simulations.parquet",
+        status=report(
+            "results/{model}/status_counts.csv",
+            caption="../report/status_counts.rst",
+            category="Datasets",
+            subcategory="{model}",
+        ),
+        waves=report(
+            "results/{model}/design/waves.csv",
+            caption="../report/adaptive_waves.rst",
+            category="Datasets",
+            subcategory="{model}",
+            labels={"model": "{model}", "table": "adaptive waves"},
+        ),
+        figure=report(
+            "results/{model}/design/waves.png",
+            caption="../report/adaptive_waves.rst",
+            category="Datasets",
+            subcategory="{model}",
+            labels={"model": "{model}", "figure": "adaptive waves"},
+        ),
+    params:
+        settings=settings_of("sampling_seed", "adaptive"),
+    log:
+        "logs/assemble_waves/{model}.log",
+    benchmark:
+        "benchmarks/rules/assemble_waves/{model}.tsv"
+    wildcard_constraints:
+        model=ADAPTIVE_ENTRIES,
+    threads: 1
+    priority: DATA_PRIORITY
+    resources:
+        mem_mb=grow(2000),
+        runtime=grow(10),
+    conda:
+        CONDA_ENV
+    script:
+        "../scripts/assemble_waves.py"
