@@ -34,6 +34,10 @@ simulation:
 filter:
   train_on: physiological   # physiological | converged
 
+test_design:             # every built-in entry's independent test set: space-filling runs of
+  scheme: sobol          # their own seed, never trained on; the figures and tables rest on it
+  runs: 2048             # (the paper's held-out 20 % of the design rows is scored beside it)
+
 split:
   test_fraction: 0.2
   training_sizes: [100, 200, 500, 1000, 2000, 5000, 10000, 20000]
