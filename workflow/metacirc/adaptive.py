@@ -10,10 +10,15 @@ wave, from all runs so far:
    returns to its prior variance away from the data by construction, so its spread grows
    where no run is: the property the batch needs (an ensemble of networks trained on one
    pool need not have it);
-2. the score of every point of a fresh Sobol' candidate pool (``candidates`` points): its
-   largest spread over the outputs, each output's sd divided by that output's own
-   standard deviation over the pool so far (so that an output whose emulator is still
-   poor leads, whatever its units, and none is left behind), scaled to [0, 1];
+2. the score of every point of a fresh Sobol' candidate pool (``candidates`` points): how
+   much one run there would reduce the GP's posterior variance averaged over a uniform
+   reference set of the box (ALC, "active learning Cohn": Cohn, "Neural network
+   exploration using optimal experiment design", NIPS 1994/Neural Networks 9, 1996;
+   Gramacy and Lee 2009), in standardised units summed over the outputs, so that an output
+   still poorly known, whatever its units, leads; scaled to [0, 1]. The largest spread at
+   the point itself (the simpler rule) was measured to send 94-98 % of each wave's runs
+   within 0.05 of a face of the box, where a stationary GP is least sure, and to lose
+   accuracy inside (``benchmarks/bench_designs.py``);
 3. the probability that a run there lands in the training pool (converged, and
    physiological where the study trains on that): a random-forest classifier on every
    run so far, every status counted; it multiplies the score, since a failed or
@@ -54,6 +59,9 @@ from metacirc.parameters import ParameterSpace
 from metacirc.sampling import point_set_design
 from metacirc.splitting import split_pool
 
+#: Points of the uniform reference set over which a candidate's variance reduction is
+#: averaged (ALC).
+REFERENCE_POINTS = 1024
 #: The columns of a wave's summary row (``waves.csv``).
 WAVE_COLUMNS = [
     "wave", "runs_before", "runs", "pool_runs", "emulator_runs", "estimated_p99_rel_error",
@@ -153,6 +161,24 @@ class WaveEmulator:
     models: list[Any]
     mean: np.ndarray
     scale: np.ndarray
+
+    def variance_reduction(self, unit: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """ALC (Cohn 1996): for each point of ``unit``, the mean reduction over the points of
+        ``reference`` of the GP's posterior variance that one run there would bring,
+        ``mean_r k_n(r, x)² / σ_n²(x)``, in standardised units, summed over the outputs
+        (an output still poorly known weighs most). ``(len(unit),)``."""
+        from scipy.linalg import solve_triangular
+
+        total = np.zeros(len(unit))
+        for model in self.models:
+            kernel, train = model.kernel_, model.X_train_
+            lower = model.L_
+            cross_unit = solve_triangular(lower, kernel(train, unit), lower=True)
+            cross_reference = solve_triangular(lower, kernel(train, reference), lower=True)
+            covariance = kernel(reference, unit) - cross_reference.T @ cross_unit
+            variance = np.maximum(kernel.diag(unit) - (cross_unit**2).sum(axis=0), 1e-12)
+            total += (covariance**2).mean(axis=0) / variance
+        return total
 
     def predict(self, unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean and sd, each ``(len(unit), len(outputs))``, in the outputs' units."""
@@ -335,8 +361,13 @@ def _adaptive_wave(space, settings, runs, size, seed, train_on, test):
     candidates = point_set_design(space, "sobol", settings.candidates, int(rng.integers(2**31)))
     unit_pool = _unit(space, candidates)
     mean, sd = emulator.predict(unit_pool)
-    spread = (sd / emulator.scale).max(axis=1)
-    score = spread / spread.max() if spread.max() > 0 else spread
+    # where a run would most reduce the emulator's variance over the whole box (a uniform
+    # reference set, the measure the test set samples): the largest spread alone sends
+    # runs to the faces of the box, where a stationary GP is least sure
+    reference = _unit(space, point_set_design(space, "sobol", REFERENCE_POINTS,
+                                              int(rng.integers(2**31))))
+    gain = emulator.variance_reduction(unit_pool, reference)
+    score = gain / gain.max() if gain.max() > 0 else gain
     probability = success_probability(_unit(space, runs), in_pool, unit_pool,
                                       int(rng.integers(2**31)))
     relative = relative_error_outputs(values)
