@@ -43,6 +43,7 @@ include: "workflow/rules/applications.smk"
 include: "workflow/rules/morris.smk"
 include: "workflow/rules/uncertainty.smk"
 include: "workflow/rules/posterior.smk"
+include: "workflow/rules/history_matching.smk"
 
 
 # Light jobs run on the submitting machine, not as cluster jobs.
@@ -53,6 +54,7 @@ localrules:
     plot_signal_sensitivity,
     cost_tables,
     record_provenance,
+    compare_history_matching,
 
 
 rule all:

@@ -184,6 +184,7 @@ def test_an_oversized_test_cases_is_warned_about_with_the_test_set_size(default_
     config = copy.deepcopy(default_study)
     config["models"]["pah"]["base_samples"] = 16  # (2 x 10 + 2) x 16 = 352 runs
     # the independent test set as large as the held-out rows: 0.2 x 352 = 70 runs
+    config["test_design"] = {"runs": None}
     problems, warnings = inverse_problems(study(config, inverse={"test_cases": 100}))
     assert problems == []
     assert len(warnings) == 1, warnings

@@ -363,28 +363,55 @@ def check_applications(config: dict[str, Any]) -> list[str]:
     """
     sensitivity, sensitivity_warnings = sensitivity_problems(config)
     inverse, inverse_warnings = inverse_problems(config)
-    problems = uq_problems(config) + sensitivity + inverse + posterior_problems(config)
+    problems = (uq_problems(config) + sensitivity + inverse + posterior_problems(config)
+                + history_matching_problems(config))
     if problems:
         raise ConfigError("invalid study configuration:\n  " + "\n  ".join(problems))
     return sensitivity_warnings + inverse_warnings
 
 
+def history_matching_problems(config: dict[str, Any]) -> list[str]:
+    """What in the ``history_matching`` section cannot run: its settings' relations (the
+    candidates below a wave, the burn-in past the steps, too few walkers), each naming its
+    config field."""
+    from metacirc.analysis.history_matching import HistoryMatchingSettings
+
+    section = config["history_matching"]
+    problems = []
+    try:
+        HistoryMatchingSettings.from_dict(
+            {k: v for k, v in section.items() if k not in ("enabled", "posterior")})
+    except ValueError as error:
+        problems.append(str(error))
+    return problems + _sampler_problems(config, section["posterior"], section["enabled"],
+                                        "history_matching.posterior")
+
+
+def _sampler_problems(config: dict[str, Any], sampler: dict[str, Any], enabled: bool,
+                      where: str) -> list[str]:
+    """An emcee sampler's settings (``steps``, ``burn_in``, ``walkers``) under the config
+    field ``where``: the burn-in below the steps, at least two walkers per input the
+    patient's posterior samples (emcee's minimum)."""
+    problems = []
+    if sampler["burn_in"] >= sampler["steps"]:
+        problems.append(f"config field {where}.burn_in: {sampler['burn_in']} must be below "
+                        f"{where}.steps ({sampler['steps']})")
+    uq = config["uq"]
+    if enabled and uq["enabled"] and uq["pre_model"] in config["models"]:
+        space = load_parameter_space(space_file_of(config, uq["pre_model"]))
+        estimated = [p for p in space.sampled_inputs if p.name not in uq["fixed_inputs"]]
+        if sampler["walkers"] < 2 * len(estimated):
+            problems.append(f"config field {where}.walkers: {sampler['walkers']} is below "
+                            f"twice the {len(estimated)} inputs the posterior samples "
+                            f"({2 * len(estimated)}, emcee's minimum)")
+    return problems
+
+
 def posterior_problems(config: dict[str, Any]) -> list[str]:
     """What in the ``posterior`` and ``identifiability`` sections cannot run, each naming
     its config field (checked when the workflow is read, before any job)."""
-    problems = []
     posterior = config["posterior"]
-    if posterior["burn_in"] >= posterior["steps"]:
-        problems.append(f"config field posterior.burn_in: {posterior['burn_in']} must be below "
-                        f"posterior.steps ({posterior['steps']})")
-    uq = config["uq"]
-    if posterior["enabled"] and uq["enabled"] and uq["pre_model"] in config["models"]:
-        space = load_parameter_space(space_file_of(config, uq["pre_model"]))
-        estimated = [p for p in space.sampled_inputs if p.name not in uq["fixed_inputs"]]
-        if posterior["walkers"] < 2 * len(estimated):
-            problems.append(f"config field posterior.walkers: {posterior['walkers']} is below "
-                            f"twice the {len(estimated)} inputs the posterior samples "
-                            f"({2 * len(estimated)}, emcee's minimum)")
+    problems = _sampler_problems(config, posterior, posterior["enabled"], "posterior")
     clinical = config["identifiability"]["clinical"]
     edges = list(clinical["bands"])
     if any(b <= a for a, b in itertools.pairwise(edges)):

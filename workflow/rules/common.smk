@@ -399,4 +399,5 @@ def all_targets():
     targets += ["results/study/config.yaml", "results/study/software.csv"]
     targets += uncertainty_targets()  # workflow/rules/uncertainty.smk
     targets += posterior_targets()  # workflow/rules/posterior.smk
+    targets += history_matching_targets()  # workflow/rules/history_matching.smk
     return targets + application_targets() + morris_targets()

@@ -663,6 +663,140 @@ properties:
         description: >
           Threads of the posterior job (the sampler is one thread: the NumPy forward on
           batches of 32 walkers gains nothing from more).
+  history_matching:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      History matching of the PAH patient (the UQ's measurements, pre-intervention entry):
+      waves of 0D runs, each after the first drawn inside the space not ruled out yet (NROY)
+      by the implausibility I = |z - E[f(x)]| / sqrt(sd_obs^2 + sd_emu^2 + sd_disc^2) of a
+      GP emulator per measured output; then the patient's posterior (emcee) on the last
+      wave's emulator and its predictive of the shunt on the 0D model, beside the
+      full-design posterior. A few hundred 0D runs in all. Runs when `uq` is enabled
+      (workflow/metacirc/analysis/history_matching.py).
+    properties:
+      enabled:
+        type: boolean
+        default: true
+      initial_runs:
+        type: integer
+        minimum: 2
+        default: 200
+        description: Runs of wave 0, a scrambled Sobol' design over the prior box.
+      runs_per_wave:
+        type: integer
+        minimum: 1
+        default: 200
+        description: Runs of each later wave, drawn inside NROY and spread out.
+      max_waves:
+        type: integer
+        minimum: 1
+        default: 5
+        description: Waves at most, wave 0 included.
+      threshold:
+        description: Implausibility cut-off, or one per wave from wave 1 on (the last repeated).
+        default: 3.0
+        oneOf:
+          - type: number
+            exclusiveMinimum: 0
+          - type: array
+            minItems: 1
+            items:
+              type: number
+              exclusiveMinimum: 0
+      rule:
+        description: >
+          Which implausibility of a point must be below the threshold: max (every output),
+          second_max or third_max; or one per wave from wave 1 on (the last repeated).
+          Default: the second-largest in wave 1, the largest from wave 2 on.
+        default: [second_max, max]
+        oneOf:
+          - enum: [max, second_max, third_max]
+          - type: array
+            minItems: 1
+            items:
+              enum: [max, second_max, third_max]
+      discrepancy:
+        type: number
+        minimum: 0
+        default: 0.0
+        description: Model discrepancy sd, relative to each measurement's value.
+      observation_sd_scale:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0
+        description: >
+          sd_obs in half-widths e|z| of the measurements' uniform errors (1: the
+          posterior's likelihood sd; 0.577: the uniform error's own sd, AutoEmulate's).
+      stop_ratio:
+        type: number
+        minimum: 0
+        default: 0.1
+        description: Stop once the emulator's sd inside NROY is at most this times sd_obs (0 never).
+      min_shrink:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 1
+        default: 0.05
+        description: Stop once a wave shrinks NROY by less than this share of itself (0 never).
+      pool_size:
+        type: integer
+        minimum: 64
+        default: 65536
+        description: Uniform reference points of the prior box (the NROY share is measured on them).
+      candidates:
+        type: integer
+        minimum: 1
+        default: 4096
+        description: NROY points each wave is picked from (at least runs_per_wave).
+      cloud_scale:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.5
+        description: sd of the clouds drawn around NROY points once NROY is small, per input.
+      selection:
+        enum: [kmeans, maximin, random]
+        default: kmeans
+        description: How a wave's runs are spread over the NROY candidates.
+      kernel:
+        enum: [shared, per_output]
+        default: shared
+        description: One set of GP length scales for every output, or one per output.
+      fit_points:
+        type: integer
+        minimum: 8
+        default: 400
+        description: Runs the GP hyperparameters are fitted on at most.
+      posterior:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: >
+          The posterior on the last wave's emulator (the `posterior` section's other
+          settings apply): emcee walkers, steps, burn-in, thinning, and the 0D predictive
+          draws.
+        properties:
+          walkers:
+            type: integer
+            minimum: 2
+            default: 20
+          steps:
+            type: integer
+            minimum: 2
+            default: 25000
+          burn_in:
+            type: integer
+            minimum: 0
+            default: 1000
+          thin:
+            type: integer
+            minimum: 1
+            default: 20
+          predictive_draws:
+            type: integer
+            minimum: 2
+            default: 512
   identifiability:
     type: object
     additionalProperties: false

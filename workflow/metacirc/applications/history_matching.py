@@ -1,0 +1,113 @@
+"""History matching of the PAH patient, then the patient's posterior on the last wave's
+emulator and its predictive of the shunt on the 0D model (rule ``history_matching``).
+
+Waves of 0D runs of the pre-intervention entry (``uq.pre_model``) shrink the prior box to
+the space not ruled out yet (NROY) by the measurements ``uq.measurements``
+(:mod:`metacirc.analysis.history_matching`); the posterior of the estimated inputs on the
+last wave's emulator and its predictive of the shunt (``uq.intervention``) on the 0D models
+come from :mod:`metacirc.analysis.history_matching_posterior`. The 0D runs are spent where
+the patient can be: a few hundred in all, against the full design's thousands. The waves run
+in this one job, on the job's threads, since each wave needs the one before it and the
+built-in models run a wave in about a second.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from metacirc.analysis.history_matching import HistoryMatchingSettings, history_match
+from metacirc.analysis.history_matching_posterior import (
+    emulator_posterior,
+    half_widths,
+    patient_problem,
+    shunt_predictive,
+)
+
+#: The method label of the history-matched posterior's predictive rows.
+LABEL = "history matching posterior (0D)"
+
+
+@dataclass
+class PatientMatching:
+    """What the stage writes: every run, the waves, the posterior draws and diagnostics,
+    the predictive samples and their summary, the NROY points of the last wave and the
+    seconds of each part."""
+
+    runs: pd.DataFrame
+    waves: pd.DataFrame
+    stop_reason: str
+    draws: pd.DataFrame
+    diagnostics: pd.DataFrame
+    predictive: pd.DataFrame
+    summary: pd.DataFrame
+    nroy: pd.DataFrame
+    measurements: pd.DataFrame
+    seconds: dict[str, float]
+
+
+def match_patient(pre_model: Any, post_model: Any, uq: dict[str, Any],
+                  section: dict[str, Any], posterior: dict[str, Any], seed: int,
+                  log: Any = None) -> PatientMatching:
+    """History-match the patient on ``pre_model`` (waves by ``section``, the validated
+    ``history_matching`` section less its own ``posterior`` and ``enabled`` keys), sample
+    the posterior on the last wave's emulator (``posterior``: the study's ``posterior``
+    section with the matching's overrides) and simulate its predictive with the shunt on
+    ``post_model``."""
+    settings = HistoryMatchingSettings.from_dict({**section, "seed": seed})
+    problem, fixed = patient_problem(uq, pre_model.space, settings.observation_sd_scale)
+    outputs = list(problem.output_names)
+
+    def simulate(design: pd.DataFrame) -> pd.DataFrame:
+        return pre_model.simulate(design.assign(**fixed))[[*outputs, "status", "reason"]]
+
+    def progress(row: dict[str, Any]) -> None:
+        if log is not None:
+            log.info("wave %s: %s runs, NROY %.4g of the box, emulator sd / obs sd %s, "
+                     "0D runs non-implausible on every output %s", row["wave"], row["runs"],
+                     row["nroy_share"], row.get("sd_ratio"), row.get("nonimplausible_all_0d"))
+
+    started = time.perf_counter()
+    matched = history_match(simulate, problem, settings, progress=progress)
+    matched_at = time.perf_counter()
+    nroy = matched.final.nroy
+    found = emulator_posterior(matched.final.emulator, half_widths(uq, problem), posterior,
+                               seed=seed, nroy=nroy[list(problem.input_names)].to_numpy(float))
+    sampled_at = time.perf_counter()
+    predictive = shunt_predictive(found.draws, pre_model, post_model, fixed,
+                                  uq["intervention"], posterior["predictive_draws"], LABEL)
+    measurements = pd.DataFrame({"output": outputs, "value": problem.observed,
+                                 "observation_sd": problem.observation_sd})
+    return PatientMatching(
+        runs=matched.runs, waves=matched.waves, stop_reason=matched.stop_reason,
+        draws=found.draws, diagnostics=found.diagnostics, predictive=predictive.samples,
+        summary=predictive.summary, nroy=nroy, measurements=measurements,
+        seconds={"history_matching": matched_at - started, "posterior": sampled_at - matched_at,
+                 "predictive": predictive.seconds,
+                 "total": time.perf_counter() - started},
+    )
+
+
+def beside_full_design(summary: pd.DataFrame, full_design: pd.DataFrame | None,
+                       runs: int, design_runs: int | None) -> pd.DataFrame:
+    """The history-matched predictive beside the full-design posterior's comparison table
+    (``pah/uq/posterior_comparison.csv``, where the study ran it), one row per (quantity,
+    method), with the 0D runs each spent (the full design's: its Saltelli runs)."""
+    parts = [summary.assign(zero_d_runs=runs)]
+    if full_design is not None:
+        parts.append(full_design.assign(zero_d_runs=design_runs))
+    table = pd.concat(parts, ignore_index=True)
+    keep = ["quantity", "method", "zero_d_runs", "samples", "median", "q05", "q95", "mean", "sd"]
+    table = table[[c for c in keep if c in table.columns]]
+    return table.sort_values(["quantity", "method"], kind="stable", ignore_index=True)
+
+
+def last_wave_share(waves: pd.DataFrame) -> float:
+    """The share of the last wave that ran whose own 0D runs are non-implausible on every
+    output (NaN before any wave after the first)."""
+    ran = waves[(waves["runs"] > 0) & (waves["wave"] > 0)]
+    return float(ran["nonimplausible_all_0d"].iloc[-1]) if len(ran) else float(np.nan)
