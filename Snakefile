@@ -54,6 +54,12 @@ localrules:
     plot_signal_sensitivity,
     cost_tables,
     record_provenance,
+    sample_test_design,
+    scatter_test_design,
+    merge_test_shards,
+    scatter_wave,
+    merge_wave_shards,
+    assemble_waves,
     compare_history_matching,
 
 

@@ -30,6 +30,7 @@ dependencies:
       - docutils==0.22.4
       - dpath==2.2.0
       - emcee==3.1.6
+      - execnet==2.1.2
       - fastjsonschema==2.22.3
       - flatbuffers==25.12.19
       - fonttools==4.69.1
@@ -82,6 +83,7 @@ dependencies:
       - Pygments==2.21.0
       - pyparsing==3.3.3
       - pytest==9.2.0
+      - pytest-xdist==3.9.0
       - python-dateutil==4.0.0
       - PyYAML==6.0.4
       - referencing==0.37.0

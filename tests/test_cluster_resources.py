@@ -244,3 +244,15 @@ def test_dry_run_shows_the_table_requests_and_a_study_override(tmp_path: Path):
             "mem_mb": request.mem_mb,
             "runtime": request.runtime_min,
         }, rule
+
+
+def test_a_copy_of_a_rule_asks_for_what_that_rule_asks_for_until_measured():
+    """The test set's and the waves' shards run the script of simulate_shard on other files
+    (``use rule``): before a study measures them, they ask for simulate_shard's request."""
+    from metacirc.cluster_resources import COPIES
+
+    table = ResourceTable.load(TABLE)
+    for copy, original in COPIES.items():
+        assert copy not in table.rules
+        assert table.request(copy, "perfusion") == table.request(original, "perfusion")
+    assert table.request("no_such_rule") == table.unmeasured

@@ -156,13 +156,16 @@ def test_the_settings_of_an_entry_carry_its_design_and_test_set(default_config):
     config["models"]["pah"]["design"] = {"scheme": "sobol", "runs": 400}
     config["models"]["liver"]["test_design"] = {"runs": 500, "scheme": "lhs"}
     config["models"]["pah_pre"]["test_design"] = False
+    default_runs = config["test_design"]["runs"]  # the default study's test sets
+    config.pop("test_design")
     config = validate_config(config)
     pah = model_settings(config, "pah")
     assert (pah.design_scheme, pah.design_runs, pah.is_saltelli) == ("sobol", 400, False)
     assert pah.runs(10) == 400
-    # built-in entries get the study's test set, as large as the held-out design rows
+    # built-in entries get the study's test set, by default as large as the held-out rows
     assert pah.test_design == {"scheme": "sobol", "runs": None}
     assert pah.test_runs(10, 0.2) == 80
+    assert default_runs == 2048
     perfusion = model_settings(config, "perfusion")
     assert perfusion.is_saltelli and perfusion.test_runs(9, 0.2) == round(0.2 * 20 * 1024)
     assert model_settings(config, "liver").test_design == {"scheme": "lhs", "runs": 500}

@@ -1,11 +1,10 @@
-"""How the workflow fails and resumes: the default profile, clear errors before any job, a
-rerun after a killed run, bad simulation inputs, and a conda environment that stands alone."""
+"""How the workflow fails and resumes: the default profile, clear errors before any job, the
+stale lock of a killed run (the kill-and-resume run itself: tests/test_stale_lock.py), bad
+simulation inputs, and a conda environment that stands alone."""
 
 from __future__ import annotations
 
-import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -26,7 +25,7 @@ from metacirc.models import load_model
 from metacirc.parameters import ParameterSpaceError
 from metacirc.simulation import simulate_design
 from metacirc.stale_lock import is_locked, runs_snakemake, snakemake_processes, unlock_if_stale
-from workflow_copy import copy_workflow, session_alive, wait_for
+from workflow_copy import copy_workflow
 
 BIN = Path(sys.executable).parent
 SNAKEMAKE = str(BIN / "snakemake")
@@ -204,44 +203,8 @@ def test_a_lock_is_kept_while_a_job_of_the_run_still_works_in_the_directory(tmp_
     assert job.pid not in snakemake_processes(tmp_path)
 
 
-@pytest.mark.slow
-def test_a_run_killed_mid_way_resumes_with_make_run_and_gives_the_same_data(repo, tmp_path):
-    workdir = _study_copy(repo, tmp_path / "killed")
-    make = ["make", "run", f"VENV={BIN.parent}", "-o", str(BIN.parent / ".installed")]
-    shard_logs = workdir / "logs" / "simulate_shard" / "perfusion"
-    with (tmp_path / "first.log").open("w") as log:
-        first = subprocess.Popen([SNAKEMAKE], cwd=workdir, stdout=log, stderr=subprocess.STDOUT,
-                                 start_new_session=True)
-    try:
-        wait_for(lambda: first.poll() is not None or (shard_logs.is_dir()
-                                                        and any(shard_logs.iterdir())),
-                  120, "a simulation shard to start")
-        assert first.poll() is None, (tmp_path / "first.log").read_text()[-3000:]
-        refused = subprocess.run(make, cwd=workdir, capture_output=True, text=True, timeout=60)
-        assert refused.returncode != 0 and "still at work" in refused.stderr, refused.stderr
-        assert f"pid {first.pid}:" in refused.stderr
-        os.kill(first.pid, signal.SIGKILL)
-        first.wait()
-        assert is_locked(workdir) and any((workdir / ".snakemake" / "incomplete").iterdir())
-        # the jobs of the killed run finish by themselves (they are in its session)
-        wait_for(lambda: not session_alive(first.pid), 120, "the killed run's jobs to end")
-    finally:
-        if session_alive(first.pid):
-            os.killpg(first.pid, signal.SIGKILL)
-    rerun = subprocess.run(make, cwd=workdir, capture_output=True, text=True, timeout=600)
-    assert rerun.returncode == 0, rerun.stdout[-3000:] + rerun.stderr[-3000:]
-    assert "removed the lock that a killed Snakemake run left" in rerun.stderr
-    assert not is_locked(workdir)
-    assert not any((workdir / ".snakemake" / "incomplete").glob("*"))
-    assert (workdir / "results" / "report.html").stat().st_size > 0
-    counts = pd.read_csv(workdir / "results" / "perfusion" / "status_counts.csv")
-    assert counts["count"].sum() == 88
-    assert "Nothing to be done" in _snakemake(["-n"], workdir).stdout
-    # the same data as a run that was never killed
-    clean = _study_copy(repo, tmp_path / "clean")
-    assert _snakemake([], clean, timeout=600).returncode == 0
-    for path in ("results/perfusion/dataset.parquet", "results/perfusion/split/split.parquet"):
-        assert (workdir / path).read_bytes() == (clean / path).read_bytes(), path
+# A run killed mid-way and resumed with make run: tests/test_stale_lock.py (the one
+# kill-and-resume scenario, in the checkout's root and with --directory .test).
 
 
 # --- the conda environment -------------------------------------------------------------------

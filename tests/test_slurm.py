@@ -21,6 +21,7 @@ a daemon refusing to start), with the reason and the daemons' log tails.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -39,7 +40,9 @@ from metacirc.cluster_resources import ResourceTable
 from slurm.cluster import LocalSlurm, SlurmUnavailableError, ensure_installed
 from workflow_copy import copy_workflow
 
-pytestmark = [pytest.mark.slow, pytest.mark.slurm]
+#: One xdist_group: under pytest-xdist (pyproject.toml) the module's tests run on one worker,
+#: so that its module fixtures start one cluster and one set of runs, not one per worker.
+pytestmark = [pytest.mark.slow, pytest.mark.slurm, pytest.mark.xdist_group("slurm")]
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
@@ -108,7 +111,10 @@ USER_STUDY = {
 SUBMITTED = re.compile(
     r"Job \d+ has been submitted with SLURM jobid (\d+) \(log: (\S+?)\)\.?$", re.MULTILINE
 )
-RUN_TIMEOUT_S = 480
+#: A run not ended by then is stopped (a hang). Under pytest-xdist (pyproject.toml) the other
+#: worker runs other tests on the same 2 cores, and the runs take up to twice as long as alone:
+#: 480 s stopped the slurm run mid-way in a full run on a 2-core machine with other load.
+RUN_TIMEOUT_S = 1200
 
 
 def _copy_workflow(target: Path) -> Path:
@@ -126,14 +132,24 @@ class Run:
     returncode: int | None = None
     output: str = ""
     seconds: float = 0.0
+    timed_out: bool = False
 
     def poll(self) -> bool:
-        """Whether the run has ended; past ``RUN_TIMEOUT_S`` it is stopped first."""
+        """Whether the run has ended; past ``RUN_TIMEOUT_S`` it is stopped first: SIGTERM to
+        its own process group, SIGKILL a minute later (a Snakemake that has lost its cluster
+        waits for its jobs for ever), so that no run outlives the module's cluster."""
         if self.returncode is not None:
             return True
-        if time.monotonic() - self.started > RUN_TIMEOUT_S:
-            os.killpg(self.process.pid, signal.SIGTERM)  # the run's own process group
-            self.process.wait(timeout=60)
+        if self.process.poll() is None and time.monotonic() - self.started > RUN_TIMEOUT_S:
+            self.timed_out = True
+            for stop in (signal.SIGTERM, signal.SIGKILL):
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(self.process.pid, stop)
+                try:
+                    self.process.wait(timeout=60)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
         if self.process.poll() is None:
             return False
         self.returncode = self.process.returncode
@@ -150,7 +166,8 @@ class Run:
         return jobs
 
     def describe(self) -> str:
-        return f"{self.name} run (exit {self.returncode}):\n{self.output[-6000:]}"
+        stopped = f", stopped after {RUN_TIMEOUT_S} s" if self.timed_out else ""
+        return f"{self.name} run (exit {self.returncode}{stopped}):\n{self.output[-6000:]}"
 
 
 def _launch(name: str, workdir: Path, study: dict, args: list[str], env: dict,

@@ -1,7 +1,8 @@
-"""The stale lock of a study run with ``--directory`` (metacirc.stale_lock): the directory
-checked is the one in the run's arguments, its lock is removed by ``snakemake ARGS --unlock``
-run from the repository root, and a ``--directory .test`` run killed with SIGKILL resumes
-with ``make run ARGS="--directory .test"`` as the default study does."""
+"""The stale lock (metacirc.stale_lock) of a study run, with and without ``--directory``: the
+directory checked is the one in the run's arguments, its lock is removed by ``snakemake ARGS
+--unlock`` run from the repository root, and a run killed with SIGKILL mid-job (the default
+study in the checkout's root, or ``--directory .test``) resumes with the README's command,
+``make run`` (``make run ARGS="--directory .test"``), to the data of a run never killed."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import pytest
 from metacirc.stale_lock import is_locked, main, unlock_if_stale, working_directory
 from workflow_copy import copy_workflow, session_alive, wait_for
 
+REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 SNAKEMAKE = str(BIN / "snakemake")
 
@@ -77,14 +79,50 @@ def test_a_failed_unlock_says_which_command_failed(repo, tmp_path):
     assert "`snakemake --directory elsewhere --snakefile missing.smk --unlock` failed" in message
 
 
+# --- a run killed with SIGKILL, resumed with make run ----------------------------------------
+#
+# The one kill-and-resume scenario of the suite, for both ways the README runs a study with
+# make: the checkout's own study (`make run`, here with the tiny study of .test as its
+# config) and a study directory (`make run ARGS="--directory .test"`).
+
+#: The run's snakemake arguments and the study directory (relative to the checkout).
+KILLED_RUNS = {"root": ([], "."), "directory": (["--directory", ".test"], ".test")}
+
+#: What a resumed run must have made byte for byte as a run that was never killed.
+SAME_DATA = ("results/perfusion/dataset.parquet", "results/perfusion/split/split.parquet")
+
+
+@pytest.fixture(scope="module")
+def never_killed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The study of .test run once to its end with plain ``snakemake``: the reference data."""
+    workdir = _checkout(REPO, tmp_path_factory.mktemp("never_killed"))
+    (workdir / "config" / "config.yaml").write_text(
+        (REPO / ".test" / "config" / "config.yaml").read_text()
+    )
+    result = subprocess.run([SNAKEMAKE], cwd=workdir, capture_output=True, text=True,
+                            timeout=600)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    return workdir
+
+
 @pytest.mark.slow
-def test_a_test_study_killed_mid_job_resumes_with_the_readme_command(repo, tmp_path):
-    workdir = _checkout(repo, tmp_path / "checkout")
-    study = workdir / ".test"
-    make = ["make", "run", "ARGS=--directory .test", "-o", ".venv/.installed"]
+@pytest.mark.xdist_group("kill_and_resume")  # one worker: one never_killed run for both cases
+@pytest.mark.parametrize("where", sorted(KILLED_RUNS))
+def test_a_run_killed_mid_job_resumes_with_make_run_and_gives_the_same_data(
+    where, tmp_path, never_killed
+):
+    arguments, folder = KILLED_RUNS[where]
+    workdir = _checkout(REPO, tmp_path / "checkout")
+    study = (workdir / folder).resolve()
+    if where == "root":
+        (workdir / "config" / "config.yaml").write_text(
+            (REPO / ".test" / "config" / "config.yaml").read_text()
+        )
+    make = ["make", "run", *([f"ARGS={' '.join(arguments)}"] if arguments else []),
+            "-o", ".venv/.installed"]
     shard_logs = study / "logs" / "simulate_shard" / "perfusion"
     with (tmp_path / "first.log").open("w") as log:
-        first = subprocess.Popen([".venv/bin/snakemake", "--directory", ".test"], cwd=workdir,
+        first = subprocess.Popen([".venv/bin/snakemake", *arguments], cwd=workdir,
                                  stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         wait_for(lambda: first.poll() is not None or (shard_logs.is_dir()
@@ -93,23 +131,28 @@ def test_a_test_study_killed_mid_job_resumes_with_the_readme_command(repo, tmp_p
         assert first.poll() is None, (tmp_path / "first.log").read_text()[-3000:]
         refused = subprocess.run(make, cwd=workdir, capture_output=True, text=True, timeout=60)
         assert refused.returncode != 0 and "still at work" in refused.stderr, refused.stderr
-        assert f"{study.resolve()} is locked" in refused.stderr
+        assert f"{study} is locked" in refused.stderr
+        assert f"pid {first.pid}:" in refused.stderr
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
         assert is_locked(study) and any((study / ".snakemake" / "incomplete").iterdir())
+        # the jobs of the killed run finish by themselves (they are in its session)
         wait_for(lambda: not session_alive(first.pid), 120, "the killed run's jobs to end")
     finally:
         if session_alive(first.pid):
             os.killpg(first.pid, signal.SIGKILL)
     rerun = subprocess.run(make, cwd=workdir, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stdout[-3000:] + rerun.stderr[-3000:]
-    assert f"removed the lock that a killed Snakemake run left in {study.resolve()}" in (
-        rerun.stderr
-    )
-    assert not is_locked(study) and not (workdir / "results").exists()
+    assert f"removed the lock that a killed Snakemake run left in {study}" in rerun.stderr
+    assert not is_locked(study)
     assert not any((study / ".snakemake" / "incomplete").glob("*"))
+    if study != workdir.resolve():  # everything in the study's directory
+        assert not (workdir / "results").exists()
+    assert (study / "results" / "report.html").stat().st_size > 0
     counts = pd.read_csv(study / "results" / "perfusion" / "status_counts.csv")
     assert counts["count"].sum() == 88
-    planned = subprocess.run([SNAKEMAKE, "-n", "--directory", ".test"], cwd=workdir,
+    planned = subprocess.run([SNAKEMAKE, "-n", *arguments], cwd=workdir,
                              capture_output=True, text=True, timeout=300)
     assert "Nothing to be done" in planned.stdout, planned.stdout[-3000:]
+    for path in SAME_DATA:  # the same data as a run that was never killed
+        assert (study / path).read_bytes() == (never_killed / path).read_bytes(), path

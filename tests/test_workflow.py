@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -42,6 +43,10 @@ TINY_FULL = {
     "inverse": {"test_cases": 5, "iterations": 100, "starts": 2},
     "uq": {"samples": 32, "reference_problems": 2},
     "posterior": {"steps": 300, "burn_in": 100, "walkers": 16, "predictive_draws": 8},
+    "history_matching": {"initial_runs": 40, "runs_per_wave": 30, "max_waves": 3,
+                         "candidates": 64, "pool_size": 1024, "fit_points": 40,
+                         "posterior": {"walkers": 16, "steps": 400, "burn_in": 100, "thin": 2,
+                                       "predictive_draws": 8}},
     "identifiability": {"profile_cases": 1, "profile_points": 3, "profile_iterations": 20,
                         "clinical": {"profile_cases_per_band": 1}},
     "morris": {"enabled": False},
@@ -209,6 +214,13 @@ def test_tiny_study_runs_every_stage_and_the_metamodels_do_not_depend_on_cores(r
     assert set(sobol["source"]) == {"0d", "nn", "pce"}
     resimulated = pd.read_csv(results / "pah" / "inverse" / "resimulated.csv")
     assert len(resimulated) == 5 and "qp_qs_ratio_rel_misfit" in resimulated.columns
+    # history matching: waves of 0D runs, then the posterior beside the full design's
+    waves = pd.read_csv(results / "pah" / "history_matching" / "waves.csv")
+    assert list(waves["wave"])[:2] == [0, 1] and waves["runs"].iloc[0] == 40
+    assert waves["nroy_share"].iloc[-1] < 1.0
+    matched = pd.read_csv(results / "pah" / "history_matching" / "comparison.csv")
+    assert {"history matching posterior (0D)"} < set(matched["method"])
+    assert set(matched["zero_d_runs"]) == {int(waves["runs"].sum()), 96}  # (10 + 2) x 8 runs
     comparison = pd.read_csv(results / "pah" / "uq" / "comparison.csv")
     assert set(comparison["quantity"]) == {"qp_qs_ratio", "lv_output_change_percent",
                                            "rv_output_change_percent"}
@@ -221,13 +233,19 @@ def test_tiny_study_runs_every_stage_and_the_metamodels_do_not_depend_on_cores(r
     assert "openturns" in (results / "study" / "software.csv").read_text()
     assert yaml.safe_load((results / "study" / "config.yaml").read_text())["seed"] == 5
     for category in ("Datasets", "Metamodels", "Sensitivity", "Inverse problems", "UQ", "Costs",
-                     "Study", "Uncertainty", "Identifiability"):
+                     "Study", "Uncertainty", "Identifiability", "History matching"):
         assert f'"{category}"' in report, category
     assert (workdir / "logs" / "fit_surrogates" / "perfusion" / "lstm.log").stat().st_size > 0
-    # the same fits with one core: bit-identical predictions
+    # the same fits with one core: bit-identical predictions. Only the fits compared are
+    # rerun (their outputs as targets, before --forcerun, which would take them as its own)
+    compared = ("nn", "lstm", "pce", "gp")
     first = {m: (results / "perfusion" / "surrogates" / m / "30" / "test_predictions.parquet")
-             .read_bytes() for m in ("nn", "lstm", "pce", "gp")}
-    _run(["--cores", "1", "--forcerun", "fit_surrogates", "--until", "fit_surrogates"], workdir)
+             .read_bytes() for m in compared}
+    refit = _run(["--cores", "1",
+                  *(f"results/perfusion/assessment/methods/{m}.csv" for m in compared),
+                  "--forcerun", "fit_surrogates"], workdir)
+    jobs = re.findall(r"^(\w+)\s+(\d+)$", refit.stdout + refit.stderr, re.MULTILINE)
+    assert ("fit_surrogates", "4") in jobs and ("total", "4") in jobs, refit.stderr[-3000:]
     for method, content in first.items():
         again = results / "perfusion" / "surrogates" / method / "30" / "test_predictions.parquet"
         assert again.read_bytes() == content, method

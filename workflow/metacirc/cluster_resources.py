@@ -215,6 +215,16 @@ def render_table(table: dict[str, Any]) -> str:
     return header + yaml.safe_dump(table, sort_keys=False, default_flow_style=None, width=100)
 
 
+#: Rules that are copies of another (``use rule ... as ... with:``, the same script on
+#: other files: the independent test set's and the adaptive waves' shards) and ask for what
+#: that rule asks for until they are measured themselves.
+COPIES = {
+    "simulate_test_shard": "simulate_shard",
+    "simulate_wave_shard": "simulate_shard",
+    "filter_test_design": "filter_physiological",
+}
+
+
 @dataclass(frozen=True)
 class ResourceTable:
     """The requests of :func:`build_table`, read back: per rule, per job key, and the
@@ -260,8 +270,11 @@ class ResourceTable:
         )
 
     def request(self, rule: str, key: str = "") -> Request:
-        """The request of the job ``key`` of ``rule``: its own entry, else the rule's,
+        """The request of the job ``key`` of ``rule``: its own entry, else the rule's, else
+        (a rule not measured yet that is a copy of another, :data:`COPIES`) that rule's,
         else :attr:`unmeasured`."""
+        if rule not in self.rules and COPIES.get(rule) in self.rules:
+            rule = COPIES[rule]
         if rule not in self.rules:
             return self.unmeasured
         return self.jobs[rule].get(key, self.rules[rule])

@@ -5,18 +5,7 @@
 # job runs; a wave after the design stopped (its target met) proposes no run.
 
 
-def wave_inputs(kind):
-    """Input function: the ``kind`` files (``simulations.parquet``, ``wave.json``) of every
-    wave before the job's."""
-    return lambda wildcards: [f"results/{wildcards.model}/waves/{k}/{kind}"
-                              for k in range(int(wildcards.wave))]
-
-
-def adaptive_params(wildcards):
-    """Rule params of one wave's proposal: the entry's adaptive settings, filter, seed."""
-    settings = model_settings(CONFIG, wildcards.model)
-    return {"adaptive": settings.adaptive, "train_on": CONFIG["filter"]["train_on"],
-            "seed": derive_seed(CONFIG["seed"], "adaptive", wildcards.model, wildcards.wave)}
+include: "adaptive_common.smk"
 
 
 rule propose_wave:
