@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import yaml
 from metacirc.stale_lock import is_locked, main, unlock_if_stale, working_directory
 from workflow_copy import copy_workflow, session_alive, wait_for
 
@@ -85,24 +86,48 @@ def test_a_failed_unlock_says_which_command_failed(repo, tmp_path):
 # make: the checkout's own study (`make run`, here with the tiny study of .test as its
 # config) and a study directory (`make run ARGS="--directory .test"`).
 
-#: The run's snakemake arguments and the study directory (relative to the checkout).
-KILLED_RUNS = {"root": ([], "."), "directory": (["--directory", ".test"], ".test")}
+#: The study of .test with an adaptive design of the same 88 runs: 40, then two waves of 24.
+ADAPTIVE = {**yaml.safe_load((REPO / ".test" / "config" / "config.yaml").read_text())}
+ADAPTIVE["models"] = {"perfusion": {"design": {"scheme": "adaptive", "initial": 40, "batch": 24,
+                                               "budget": 88, "candidates": 256}}}
+
+#: The run's snakemake arguments, the study directory (relative to the checkout), its config
+#: (None: the .test study's own) and the jobs whose log tells that the kill comes mid-job (an
+#: adaptive run is killed in its second wave's shards, after a wave proposed from the first).
+KILLED_RUNS = {
+    "root": ([], ".", None, "simulate_shard/perfusion"),
+    "directory": (["--directory", ".test"], ".test", None, "simulate_shard/perfusion"),
+    "adaptive": ([], ".", ADAPTIVE, "simulate_wave_shard/perfusion/1"),
+}
 
 #: What a resumed run must have made byte for byte as a run that was never killed.
-SAME_DATA = ("results/perfusion/dataset.parquet", "results/perfusion/split/split.parquet")
+SAME_DATA = ("results/perfusion/design.parquet", "results/perfusion/dataset.parquet",
+             "results/perfusion/split/split.parquet")
+
+
+def _study_config(config: dict | None) -> str:
+    return (REPO / ".test" / "config" / "config.yaml").read_text() if config is None \
+        else yaml.safe_dump(config)
 
 
 @pytest.fixture(scope="module")
-def never_killed(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The study of .test run once to its end with plain ``snakemake``: the reference data."""
-    workdir = _checkout(REPO, tmp_path_factory.mktemp("never_killed"))
-    (workdir / "config" / "config.yaml").write_text(
-        (REPO / ".test" / "config" / "config.yaml").read_text()
-    )
-    result = subprocess.run([SNAKEMAKE], cwd=workdir, capture_output=True, text=True,
-                            timeout=600)
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    return workdir
+def never_killed(tmp_path_factory: pytest.TempPathFactory):
+    """The study of a config run once to its end with plain ``snakemake`` (once per config
+    in the module): the reference data."""
+    made: dict[str, Path] = {}
+
+    def reference(config: dict | None) -> Path:
+        text = _study_config(config)
+        if text not in made:
+            workdir = _checkout(REPO, tmp_path_factory.mktemp("never_killed"))
+            (workdir / "config" / "config.yaml").write_text(text)
+            result = subprocess.run([SNAKEMAKE], cwd=workdir, capture_output=True, text=True,
+                                    timeout=900)
+            assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+            made[text] = workdir
+        return made[text]
+
+    return reference
 
 
 @pytest.mark.slow
@@ -111,16 +136,14 @@ def never_killed(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_a_run_killed_mid_job_resumes_with_make_run_and_gives_the_same_data(
     where, tmp_path, never_killed
 ):
-    arguments, folder = KILLED_RUNS[where]
+    arguments, folder, config, started = KILLED_RUNS[where]
     workdir = _checkout(REPO, tmp_path / "checkout")
     study = (workdir / folder).resolve()
-    if where == "root":
-        (workdir / "config" / "config.yaml").write_text(
-            (REPO / ".test" / "config" / "config.yaml").read_text()
-        )
+    if folder == ".":
+        (workdir / "config" / "config.yaml").write_text(_study_config(config))
     make = ["make", "run", *([f"ARGS={' '.join(arguments)}"] if arguments else []),
             "-o", ".venv/.installed"]
-    shard_logs = study / "logs" / "simulate_shard" / "perfusion"
+    shard_logs = study / "logs" / started
     with (tmp_path / "first.log").open("w") as log:
         first = subprocess.Popen([".venv/bin/snakemake", *arguments], cwd=workdir,
                                  stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
@@ -154,5 +177,6 @@ def test_a_run_killed_mid_job_resumes_with_make_run_and_gives_the_same_data(
     planned = subprocess.run([SNAKEMAKE, "-n", *arguments], cwd=workdir,
                              capture_output=True, text=True, timeout=300)
     assert "Nothing to be done" in planned.stdout, planned.stdout[-3000:]
+    reference = never_killed(config)
     for path in SAME_DATA:  # the same data as a run that was never killed
-        assert (study / path).read_bytes() == (never_killed / path).read_bytes(), path
+        assert (study / path).read_bytes() == (reference / path).read_bytes(), path

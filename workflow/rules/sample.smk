@@ -33,7 +33,8 @@ rule sample_test_design:
         metadata="results/{model}/test_design/design.json",
     params:
         settings=settings_of(
-            "test_design", "test_seed", "base_samples", "second_order", "design_scheme", "design_runs"
+            "test_design", "test_seed", "base_samples", "second_order", "design_scheme",
+            "design_runs", "adaptive",
         ),
         test_fraction=CONFIG["split"]["test_fraction"],
     log:
