@@ -150,7 +150,7 @@ def test_a_run_killed_mid_job_resumes_with_make_run_and_gives_the_same_data(
     try:
         wait_for(lambda: first.poll() is not None or (shard_logs.is_dir()
                                                         and any(shard_logs.iterdir())),
-                  120, "a simulation shard to start")
+                  600, "a simulation shard to start")  # after the test set's, under load
         assert first.poll() is None, (tmp_path / "first.log").read_text()[-3000:]
         refused = subprocess.run(make, cwd=workdir, capture_output=True, text=True, timeout=60)
         assert refused.returncode != 0 and "still at work" in refused.stderr, refused.stderr
