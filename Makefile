@@ -6,6 +6,11 @@
 #   make test   - set up .venv if needed, then run the test suite
 # Other targets: make bench (benchmarks), make lint, make report.
 
+# pip installs with --no-compile: Python caches each module's byte code on its first import,
+# which PYTHONDONTWRITEBYTECODE (set on some machines) forbids: every process of a run would
+# compile TensorFlow and the rest anew (14 s of CPU per import against 4.5 s cached).
+unexport PYTHONDONTWRITEBYTECODE
+
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin

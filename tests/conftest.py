@@ -13,11 +13,23 @@ surrogates configure TensorFlow's pools before their first op.
 numba's threads are left alone: tests/test_pah.py, test_perfusion.py and test_solver.py
 check that results do not depend on the threads by comparing numba's default (every core)
 against one thread, which a global cap at 1 would turn into one thread against one thread.
+
+Byte code: where PYTHONDONTWRITEBYTECODE is set (it is on the machine where this was
+measured) and make has installed without byte-compiling, every Python process of the suite
+(each snakemake run, each job, each worker) compiled every module it imported again:
+TensorFlow alone took 14 s of CPU per import against 4.5 s from cached byte code, and one
+end-to-end study test 251 s of CPU against 97 s. The suite lets Python cache byte code again
+(``__pycache__``, checked against each source's time stamp and size, so that an edited file
+is compiled anew), for itself and every process it starts.
 """
 
 from __future__ import annotations
 
 import os
+import sys
+
+if os.environ.pop("PYTHONDONTWRITEBYTECODE", None):
+    sys.dont_write_bytecode = False
 
 for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                   "TF_NUM_INTRAOP_THREADS", "TF_NUM_INTEROP_THREADS"):
