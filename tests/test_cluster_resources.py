@@ -120,7 +120,7 @@ def test_the_table_is_the_same_whatever_a_run_here_left_in_benchmarks_rules(tmp_
     (checkout / "results" / "liver").mkdir(parents=True)
     (checkout / "results" / "liver" / "dataset.parquet").write_bytes(b"not a dataset")
     result = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+        [sys.executable, "-m", "pytest", "-q", "-n", "0", "-p", "no:cacheprovider",
          "tests/test_cluster_resources.py::test_committed_table_is_the_one_its_benchmark_files_give"],
         cwd=checkout, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
