@@ -52,7 +52,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.stats import qmc
 
 from metacirc.filtering import apply_filter
 from metacirc.parameters import ParameterSpace
@@ -368,12 +367,13 @@ def _adaptive_wave(space, settings, runs, size, seed, train_on, test):
                                               int(rng.integers(2**31))))
     gain = emulator.variance_reduction(unit_pool, reference)
     score = gain / gain.max() if gain.max() > 0 else gain
-    probability = success_probability(_unit(space, runs), in_pool, unit_pool,
+    unit_runs = _unit(space, runs)
+    probability = success_probability(unit_runs, in_pool, unit_pool,
                                       int(rng.integers(2**31)))
     relative = relative_error_outputs(values)
     estimate, worst = estimated_p99_relative_error(mean, sd, emulator.outputs, relative,
                                                    probability, rng)
-    chosen = ranked_batch(unit_pool, score, probability, _unit(space, runs), size)
+    chosen = ranked_batch(unit_pool, score, probability, unit_runs, size)
     found = {"pool_runs": int(in_pool.sum()), "emulator_runs": len(pool),
              "estimated_p99_rel_error": estimate, "worst_output": worst,
              "mean_success_probability": float(probability.mean())}
@@ -381,11 +381,6 @@ def _adaptive_wave(space, settings, runs, size, seed, train_on, test):
         found["test_p99_rel_error"] = measured_p99_relative_error(emulator, space, test,
                                                                   relative)
     return candidates.iloc[chosen].reset_index(drop=True), found
-
-
-def unit_discrepancy(space: ParameterSpace, design: pd.DataFrame) -> float:
-    """Centred L2 discrepancy of ``design`` in the unit box (lower: more space-filling)."""
-    return float(qmc.discrepancy(_unit(space, design), method="CD"))
 
 
 def assemble_waves(designs: list[pd.DataFrame], simulations: list[pd.DataFrame],
