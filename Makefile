@@ -4,7 +4,8 @@
 #                 after a killed run it removes the stale lock first (see below) and reruns
 #                 the jobs that were cut short (the profile's rerun-incomplete)
 #   make test   - set up .venv if needed, then run the test suite
-# Other targets: make bench (benchmarks), make lint, make report.
+# Other targets: make bench (benchmarks), make lint, make report, make schedule (the last
+# run's critical path and Gantt chart from its Snakemake log, in benchmarks/rules/).
 
 # pip installs with --no-compile: Python caches each module's byte code on its first import,
 # which PYTHONDONTWRITEBYTECODE (set on some machines) forbids: every process of a run would
@@ -17,7 +18,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 ARGS ?=
 
-.PHONY: run test bench lint report dry-run clean-results
+.PHONY: run test bench lint report dry-run clean-results schedule
 
 # --no-compile: pip's byte-compilation of every installed module took 46 of the install's
 # 81 s on 2 cores; Python compiles (and caches) only the modules a run imports, about 5 s.
@@ -50,6 +51,9 @@ lint: $(STAMP)
 
 dry-run: $(STAMP)
 	$(BIN)/snakemake -n
+
+schedule: $(STAMP)
+	$(BIN)/python -m metacirc.schedule --out benchmarks/rules
 
 report: $(STAMP)
 	$(BIN)/snakemake --report results/report.html
