@@ -24,6 +24,7 @@ from metacirc.models.simulator import (
     build_simulator,
     parse_simulator,
     simulator_problems,
+    simulator_warnings,
 )
 from metacirc.models.user import UserModel, build_user_model
 from metacirc.parameters import load_parameter_space
@@ -128,6 +129,18 @@ def test_a_good_block_parses_with_its_defaults():
     assert spec.kind == "command" and spec.format == "csv" and spec.timeout_s == 600
     assert spec.chunk_size == 0 and spec.mem_mb == 500 and spec.threads is None
     assert parse_simulator({"callable": "pkg.mod:f"}).batched is True
+
+
+def test_a_command_without_inputs_or_outputs_is_warned_of_when_the_study_is_read():
+    warnings = simulator_warnings({"command": ["./model", "{inputs}"], "format": "parquet"},
+                                  FIELD)
+    assert len(warnings) == 1 and FIELD + ".command" in warnings[0]
+    assert "does not name {outputs}" in warnings[0] and "outputs.parquet" in warnings[0]
+    assert "{inputs} and" not in warnings[0]
+    both = simulator_warnings({"command": ["./model"]}, FIELD)[0]
+    assert "{inputs} and {outputs}" in both and "inputs.csv and outputs.csv" in both
+    assert simulator_warnings({"command": ["./m", "{inputs}", "{outputs}"]}, FIELD) == []
+    assert simulator_warnings({"callable": "pkg.mod:f"}, FIELD) == []
 
 
 @pytest.mark.parametrize(

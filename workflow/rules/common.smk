@@ -6,6 +6,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 from metacirc.cluster_resources import ResourceTable, growing
+from metacirc.models.simulator import simulator_warnings
 from metacirc.study_checks import check_applications, uq_method
 from metacirc.config import (
     ConfigError,
@@ -18,6 +19,7 @@ from metacirc.config import (
     model_settings,
     space_file_of,
     surrogate_methods,
+    user_entries,
     validate_config,
 )
 
@@ -29,6 +31,10 @@ check_surrogates(CONFIG)
 check_study_runs_something(CONFIG)
 for warning in check_applications(CONFIG):  # sensitivity, inverse, uq (raises on a problem)
     logger.warning(warning)
+for _entry in user_entries(CONFIG):  # a command without {inputs}/{outputs}: allowed, but say so
+    for warning in simulator_warnings(CONFIG["models"][_entry]["simulator"],
+                                      f"models.{_entry}.simulator"):
+        logger.warning(warning)
 MODELS = enabled_models(CONFIG)
 SWEPT_METHODS = {model: surrogate_methods(CONFIG, model) for model in MODELS}
 CONDA_ENV = "../../envs/metacirc.yaml"
@@ -286,23 +292,23 @@ def uq_outputs():
         "moments": f"{folder}/running_moments.csv",
         "predictions": f"{folder}/predictions.parquet",
         "summary": report(f"{folder}/summary.csv", caption=f"{CAPTIONS}/uq_summary.rst",
-                          category="UQ", subcategory=UQ["post_model"],
+                          category="Patient UQ", subcategory=UQ["post_model"],
                           labels={"model": UQ["post_model"], "table": "summary"}),
         "summary_tex": f"{folder}/summary.tex",
         "comparison": report(f"{folder}/comparison.csv", caption=f"{CAPTIONS}/uq_comparison.rst",
-                             category="UQ", subcategory=UQ["post_model"],
+                             category="Patient UQ", subcategory=UQ["post_model"],
                              labels={"model": UQ["post_model"], "table": "patient change"}),
         "reference": report(f"{folder}/reference_0d.csv", caption=f"{CAPTIONS}/uq_reference.rst",
-                            category="UQ", subcategory=UQ["post_model"],
+                            category="Patient UQ", subcategory=UQ["post_model"],
                             labels={"model": UQ["post_model"], "table": "0D reference"}),
         "distance": f"{folder}/reference_distance.csv",
         "timing": f"{folder}/timing.json",
         "inputs_figure": report(f"{folder}/UQ_inputs.png", caption=f"{CAPTIONS}/uq_inputs.rst",
-                                category="UQ", subcategory=UQ["post_model"],
+                                category="Patient UQ", subcategory=UQ["post_model"],
                                 labels={"model": UQ["post_model"], "figure": "UQ_inputs"}),
         "predictions_figure": report(f"{folder}/UQ_predictions.png",
                                      caption=f"{CAPTIONS}/uq_predictions.rst",
-                                     category="UQ", subcategory=UQ["post_model"],
+                                     category="Patient UQ", subcategory=UQ["post_model"],
                                      labels={"model": UQ["post_model"], "figure": "UQ_predictions"}),
         "pdfs": [f"{folder}/UQ_inputs.pdf", f"{folder}/UQ_predictions.pdf"],
     }

@@ -14,7 +14,7 @@ rule assess_coverage:
         table=report(
             "results/{model}/assessment/coverage.csv",
             caption=f"{CAPTIONS}/coverage.rst",
-            category="Uncertainty",
+            category="Emulator uncertainty",
             subcategory="{model}",
             labels=std_labels("coverage (CSV)"),
         ),
@@ -22,7 +22,7 @@ rule assess_coverage:
         figure=report(
             "results/{model}/figures/coverage.png",
             caption=f"{CAPTIONS}/coverage.rst",
-            category="Uncertainty",
+            category="Emulator uncertainty",
             subcategory="{model}",
             labels=std_labels("reliability diagram"),
         ),
@@ -51,7 +51,7 @@ rule ensemble_sensitivity:
         table=report(
             "results/{model}/sensitivity/ensemble.csv",
             caption=f"{CAPTIONS}/sobol_ensemble.rst",
-            category="Uncertainty",
+            category="Emulator uncertainty",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "ensemble Sobol' (CSV)", "method": "nn_ensemble"},
         ),
@@ -59,7 +59,7 @@ rule ensemble_sensitivity:
         figure=report(
             "results/{model}/sensitivity/ensemble.png",
             caption=f"{CAPTIONS}/sobol_ensemble.rst",
-            category="Uncertainty",
+            category="Emulator uncertainty",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "ensemble Sobol' vs 0D", "method": "nn_ensemble"},
         ),

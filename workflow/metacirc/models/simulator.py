@@ -359,6 +359,28 @@ def simulator_problems(
     return problems
 
 
+def simulator_warnings(raw: dict, field: str = "simulator") -> list[str]:
+    """What in a valid ``simulator:`` block is allowed but likely a mistake, each naming its
+    field: a ``command`` that names neither ``{inputs}`` nor ``{outputs}`` (the program then
+    has to find ``inputs.<format>`` in its working folder and write ``outputs.<format>``
+    there; if it does not, every sample fails at run time)."""
+    try:
+        spec = parse_simulator(raw, field)
+    except SimulatorSpecError:
+        return []  # reported by simulator_problems
+    if spec.command is None:
+        return []
+    text = " ".join(spec.command)
+    missing = [name for name in ("inputs", "outputs") if "{" + name + "}" not in text]
+    if not missing:
+        return []
+    names = " and ".join("{" + name + "}" for name in missing)
+    files = " and ".join(f"{name}.{spec.format}" for name in missing)
+    return [f"{field}.command: {list(spec.command)} does not name {names}; the program must "
+            f"then use {files} in its working folder (its current directory), or every "
+            f"sample fails at run time"]
+
+
 def _callable_problems(target: Any, spec: SimulatorSpec, field: str, space: Any) -> list[str]:
     if isinstance(target, type):
         from metacirc.models.base import Model  # numpy and pandas, no numba
