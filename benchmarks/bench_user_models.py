@@ -29,8 +29,9 @@ import pandas as pd
 import yaml
 
 sys.path.insert(0, str(Path(__file__).parent))
-from metacirc.models.simulator import load_callable, parse_simulator
-from metacirc.models.user import UserModel
+from metacirc.models.user.model import UserModel
+from metacirc.models.user.spec import parse_simulator
+from metacirc.models.user.worker import load_callable
 from metacirc.parameters import load_parameter_space
 from record import record
 

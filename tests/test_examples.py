@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from metacirc.models.simulator import parse_simulator, simulator_problems
+from metacirc.models.user.spec import parse_simulator, simulator_problems
 from metacirc.parameters import load_parameter_space
 from workflow_copy import copy_workflow
 

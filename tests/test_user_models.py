@@ -18,15 +18,14 @@ import pandas as pd
 import pytest
 import yaml
 from metacirc.models.base import NON_FINITE, OK, SIMULATION_ERROR, STATUSES, TIMEOUT
-from metacirc.models.simulator import (
+from metacirc.models.user.build import build_environment, build_simulator
+from metacirc.models.user.model import UserModel, build_user_model
+from metacirc.models.user.spec import (
     SimulatorSpecError,
-    build_environment,
-    build_simulator,
     parse_simulator,
     simulator_problems,
     simulator_warnings,
 )
-from metacirc.models.user import UserModel, build_user_model
 from metacirc.parameters import load_parameter_space
 from metacirc.simulation import simulate_design
 from workflow_copy import copy_workflow

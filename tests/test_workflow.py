@@ -233,7 +233,8 @@ def test_tiny_study_runs_every_stage_and_the_metamodels_do_not_depend_on_cores(r
     assert "openturns" in (results / "study" / "software.csv").read_text()
     assert yaml.safe_load((results / "study" / "config.yaml").read_text())["seed"] == 5
     for category in ("Datasets", "Metamodels", "Sensitivity", "Inverse problems", "Patient UQ",
-                     "Costs", "Study", "Emulator uncertainty", "Identifiability", "History matching"):
+                     "Costs", "Study", "Emulator uncertainty", "Identifiability",
+                     "History matching"):
         assert f'"{category}"' in report, category
     assert (workdir / "logs" / "fit_surrogates" / "perfusion" / "lstm.log").stat().st_size > 0
     # the same fits with one core: bit-identical predictions. Only the fits compared are

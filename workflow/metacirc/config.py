@@ -477,7 +477,7 @@ def check_models(config: dict[str, Any]) -> None:
         except ParameterSpaceError as error:
             errors.append(f"config field models.{key}.filter_ranges: {error}")
         if user:
-            from metacirc.models.simulator import simulator_problems
+            from metacirc.models.user.spec import simulator_problems
 
             errors.extend(simulator_problems(
                 settings.simulator, f"config field models.{key}.simulator", space))
@@ -549,10 +549,10 @@ def model_space(settings: ModelSettings):  # -> metacirc.parameters.ParameterSpa
 def build_model(settings: ModelSettings, threads: int = 1):  # -> metacirc.models.base.Model
     """The model of ``settings``: for a built-in model its variant, parameter-space file
     and option overrides (:func:`metacirc.models.load_model`); for a user model the
-    :class:`metacirc.models.user.UserModel` running its ``simulator`` with ``threads``
+    :class:`metacirc.models.user.model.UserModel` running its ``simulator`` with ``threads``
     threads (samples run side by side)."""
     if settings.is_user_model:
-        from metacirc.models.user import build_user_model
+        from metacirc.models.user.model import build_user_model
 
         return build_user_model(settings, threads)
     from metacirc.models import load_model

@@ -55,7 +55,7 @@ use rule simulate_shard as simulate_wave_shard with:
     input:
         design="results/{model}/waves/{wave}/shards/{scatteritem}.design.parquet",
         space=space_file,
-        simulator=lambda wildcards: user_simulator.shard_needs(CONFIG, wildcards.model),
+        simulator=user_shard_needs,
     output:
         "results/{model}/waves/{wave}/shards/{scatteritem}.parquet",
     log:

@@ -6,7 +6,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 from metacirc.cluster_resources import ResourceTable, growing
-from metacirc.models.simulator import simulator_warnings
+from metacirc.models.user.spec import simulator_warnings
 from metacirc.study_checks import check_applications, uq_method
 from metacirc.config import (
     ConfigError,

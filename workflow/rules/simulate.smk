@@ -28,7 +28,7 @@ rule simulate_shard:
         design="results/{model}/shards/{scatteritem}.design.parquet",
         space=space_file,
         # a user entry's build and environment (workflow/rules/user_models.smk)
-        simulator=lambda wildcards: user_simulator.shard_needs(CONFIG, wildcards.model),
+        simulator=user_shard_needs,
     output:
         "results/{model}/shards/{scatteritem}.parquet",
     params:
@@ -40,15 +40,11 @@ rule simulate_shard:
     benchmark:
         "benchmarks/rules/simulate_shard/{model}/{scatteritem}.tsv"
     # a user entry's simulator.threads / mem_mb / runtime_min win over the study's
-    threads: lambda wildcards: user_simulator.shard_threads(CONFIG, wildcards.model)
+    threads: user_shard_threads
     priority: DATA_PRIORITY
     resources:
-        mem_mb=lambda wildcards, attempt: user_simulator.shard_request(
-            CONFIG, wildcards.model, "mem_mb", attempt
-        ) or SHARD_MEM_MB(wildcards, attempt),
-        runtime=lambda wildcards, attempt: user_simulator.shard_request(
-            CONFIG, wildcards.model, "runtime_min", attempt
-        ) or SHARD_RUNTIME_MIN(wildcards, attempt),
+        mem_mb=user_shard_request("mem_mb", SHARD_MEM_MB),
+        runtime=user_shard_request("runtime_min", SHARD_RUNTIME_MIN),
     conda:
         CONDA_ENV
     script:
@@ -99,7 +95,7 @@ use rule simulate_shard as simulate_test_shard with:
     input:
         design="results/{model}/test_design/shards/{scatteritem}.design.parquet",
         space=space_file,
-        simulator=lambda wildcards: user_simulator.shard_needs(CONFIG, wildcards.model),
+        simulator=user_shard_needs,
     output:
         "results/{model}/test_design/shards/{scatteritem}.parquet",
     log:

@@ -1,20 +1,19 @@
 # User models (study entries with a `simulator:` block): the program's build and the
 # simulator's own virtual environment, each made once per entry, before its first shard
-# (simulate_shard lists their markers as inputs). The logic is in
-# metacirc.models.simulator (build_simulator, build_environment, shard_needs, ...).
+# (simulate_shard lists their markers as inputs). The logic is in metacirc.models.user.build
+# (build_simulator, build_environment); the helpers in user_models_common.smk.
 
-from metacirc.models import simulator as user_simulator
+
+include: "user_models_common.smk"
 
 
 rule build_simulator:
     input:
-        lambda wildcards: user_simulator.build_needs(
-            CONFIG, wildcards.model, space_file(wildcards)
-        ),
+        user_build_needs,
     output:
-        "results/{model}/simulator/build/.built",
+        user_marker("{model}", "build"),
     params:
-        block=lambda wildcards: user_simulator.rule_block(CONFIG, wildcards.model),
+        block=user_rule_params,
     log:
         "logs/build_simulator/{model}.log",
     threads: 1
@@ -32,11 +31,11 @@ rule build_simulator:
 # jobs find it. It is built once per entry, not once per shard.
 rule build_environment:
     input:
-        lambda wildcards: user_simulator.environment_needs(CONFIG, wildcards.model),
+        user_environment_needs,
     output:
-        "results/{model}/simulator/env/.built",
+        user_marker("{model}", "env"),
     params:
-        block=lambda wildcards: user_simulator.rule_block(CONFIG, wildcards.model),
+        block=user_rule_params,
     log:
         "logs/build_environment/{model}.log",
     localrule: True

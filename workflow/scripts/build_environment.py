@@ -2,7 +2,8 @@
 
 from pathlib import Path
 
-from metacirc.models.simulator import build_environment, parse_simulator
+from metacirc.models.user.build import build_environment
+from metacirc.models.user.spec import parse_simulator
 from metacirc.rule_logging import log_to
 
 log = log_to(snakemake.log[0])

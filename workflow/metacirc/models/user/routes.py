@@ -1,25 +1,26 @@
-"""A model of the user's own, named by a study entry's ``simulator:`` block.
+"""The routes by which a :class:`~metacirc.models.user.model.UserModel` runs its simulator,
+each returning an :class:`Outcome` (outputs, ``status`` and ``reason`` per sample):
 
-:class:`UserModel` runs the block's simulator behind the :class:`~metacirc.models.base.Model`
-contract (inputs in; outputs, ``status`` and ``reason`` per sample out), by one of four
-routes:
-
-- a batched callable: ``f(inputs DataFrame) -> outputs DataFrame`` (columns ``sample_id``
-  and every input in; a column per output column, optional ``sample_id``, ``status`` and
-  ``reason`` out), called in this process; if it raises on a batch, it is called again one
-  sample at a time so that only the samples that raise fail;
-- a per-sample callable (``batched: false``): ``f(dict input -> float) -> dict output ->
-  float (or list of ``size`` floats for a signal)``, run in this process with one thread,
-  else in a pool of worker processes (one per thread, see :class:`SampleWorkers`);
-- a :class:`~metacirc.models.base.Model` subclass, built with the entry's space;
-- a program (``command:``), run once per shard or per ``chunk_size`` rows in its own
-  scratch folder, reading an input table and writing an output table (CSV or Parquet).
+- :class:`BatchedRoute`, a batched callable: ``f(inputs DataFrame) -> outputs DataFrame``
+  (columns ``sample_id`` and every input in; a column per output column, optional
+  ``sample_id``, ``status`` and ``reason`` out), called in this process; if it raises on a
+  batch, it is called again one sample at a time so that only the samples that raise fail.
+  A :class:`~metacirc.models.base.Model` subclass runs by this route too, its
+  ``simulate`` being the callable;
+- :class:`PerSampleRoute`, a per-sample callable (``batched: false``): ``f(dict input ->
+  float) -> dict output -> float (or list of ``size`` floats for a signal)``, run in this
+  process with one thread, else in a pool of worker processes (one per thread, see
+  :class:`~metacirc.models.user.worker.SampleWorkers`);
+- :class:`CommandRoute`, a program (``command:``), run once per shard or per
+  ``chunk_size`` rows in its own scratch folder, reading an input table and writing an
+  output table (CSV or Parquet).
 
 Failures are data: a sample the simulator fails on (an exception, a missing row or
 column, a value that is not a number, a program that is missing, exits non-zero, times out
 or writes nothing readable) gets status ``simulation_error``, ``timeout`` or
 ``non_finite`` and a reason naming the cause; the other samples keep their results.
 Results depend on each sample alone: the same whatever the threads or chunks.
+:func:`collect_table` checks a simulator's output table against the samples asked for.
 """
 
 from __future__ import annotations
@@ -27,14 +28,11 @@ from __future__ import annotations
 import logging
 import math
 import os
-import pickle
 import shutil
 import signal
 import subprocess
 import sys
 import tempfile
-import threading
-import weakref
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -45,33 +43,15 @@ import numpy as np
 import pandas as pd
 
 from metacirc.io import atomic_path
-from metacirc.models.base import (
-    NON_FINITE,
-    OK,
-    SIMULATION_ERROR,
-    TIMEOUT,
-    Model,
-    ok_status,
-)
-from metacirc.models.simulator import (
-    STDERR_LINES,
-    SimulatorSpec,
-    environment_python,
-    fill_placeholders,
-    load_callable,
-    parse_simulator,
-)
-from metacirc.parameters import ParameterSpace, load_parameter_space
+from metacirc.models.base import NON_FINITE, OK, SIMULATION_ERROR, TIMEOUT, ok_status
+from metacirc.models.user.spec import STDERR_LINES, SimulatorSpec, fill_placeholders
+from metacirc.models.user.worker import SampleWorkers, load_callable
+from metacirc.parameters import ParameterSpace
 
 log = logging.getLogger(__name__)
 
 #: Columns of a simulator's output table that are not outputs.
 RESERVED = ("sample_id", "status", "reason")
-#: The worker script of the per-sample route (stdlib only; see metacirc.models.simulator).
-WORKER_SCRIPT = Path(__file__).with_name("simulator.py")
-#: Samples per request to a worker: small enough to spread the load, big enough that the
-#: round trip costs little per sample.
-MAX_CHUNK = 64
 
 
 @dataclass
@@ -100,7 +80,7 @@ def _concat(space: ParameterSpace, parts: list[Outcome]) -> Outcome:
     )
 
 
-class _WarnOnce:
+class WarnOnce:
     """Log each distinct warning once per model (extra columns, say), not once per batch."""
 
     def __init__(self) -> None:
@@ -388,118 +368,6 @@ class PerSampleRoute:
             self.workers.close()
 
 
-class _Worker:
-    """One worker process of :class:`SampleWorkers` and its pipes."""
-
-    def __init__(self, python: str, target: str, workdir: Path) -> None:
-        bootstrap = "import runpy, sys; runpy.run_path(sys.argv[1], run_name='__main__')"
-        env = dict(os.environ)
-        # one thread per worker: the workers are the parallelism
-        for variable in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-                         "MKL_NUM_THREADS"):
-            env.setdefault(variable, "1")
-        self.process = subprocess.Popen(
-            [python, "-c", bootstrap, str(WORKER_SCRIPT), target, str(workdir)],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, cwd=workdir, env=env,
-        )
-        self.error: str | None = None
-        try:
-            kind, payload = pickle.load(self.process.stdout)
-        except (EOFError, pickle.UnpicklingError):
-            self.process.wait()
-            kind, payload = "import_error", (f"the worker ({python}) exited with code "
-                                             f"{self.process.returncode} before it was ready")
-        if kind != "ready":
-            self.error = f"the callable {target!r} cannot be loaded in a worker: {payload}"
-
-    def ask(self, request: list) -> list | None:
-        """The replies to ``request``, or ``None`` when the worker died on it."""
-        try:
-            pickle.dump(request, self.process.stdin, protocol=pickle.HIGHEST_PROTOCOL)
-            self.process.stdin.flush()
-            return pickle.load(self.process.stdout)
-        except (EOFError, BrokenPipeError, pickle.UnpicklingError, OSError):
-            return None
-
-    def died(self) -> str:
-        code = self.process.wait()
-        if code < 0:
-            return f"killed by signal {signal.Signals(-code).name}"
-        return f"exit code {code}"
-
-    def close(self) -> None:
-        if self.process.poll() is None:
-            try:
-                self.process.stdin.close()
-                self.process.wait(timeout=10)
-            except (OSError, subprocess.TimeoutExpired):
-                self.process.kill()
-                self.process.wait()
-
-
-class SampleWorkers:
-    """A pool of worker processes for a per-sample callable, started once and reused.
-
-    The workers are fresh interpreters (``python simulator.py``), not forks: a forked
-    process inherits numba's and TensorFlow's threads in whatever state they are, and
-    ``spawn`` would run the Snakemake script again in every worker. A worker that dies on a
-    request (a segfault, ``os._exit``) fails only the samples of that request: they are
-    tried again one by one on a new worker, and a sample that kills it again gets status
-    ``simulation_error`` naming the signal or exit code.
-    """
-
-    def __init__(self, target: str, workdir: Path, count: int, python: str) -> None:
-        self.target, self.workdir, self.count, self.python = target, workdir, count, python
-        self.idle: list[_Worker] = []
-        self.lock = threading.Lock()
-        self._finalizer = weakref.finalize(self, SampleWorkers._close_all, self.idle)
-
-    def _take(self) -> _Worker:
-        with self.lock:
-            if self.idle:
-                return self.idle.pop()
-        return _Worker(self.python, self.target, self.workdir)
-
-    def _give(self, worker: _Worker) -> None:
-        with self.lock:
-            self.idle.append(worker)
-
-    def _serve(self, chunk: list) -> list:
-        worker = self._take()
-        if worker.error is not None:
-            worker.close()
-            return [(sample_id, "error", worker.error) for sample_id, _ in chunk]
-        replies = worker.ask(chunk)
-        if replies is not None:
-            self._give(worker)
-            return replies
-        why = worker.died()
-        if len(chunk) == 1:
-            log.warning("a worker died on sample %s (%s)", chunk[0][0], why)
-            return [(chunk[0][0], "error", f"the worker process died on this sample ({why})")]
-        log.warning("a worker died on samples %s..%s (%s); trying them one by one",
-                    chunk[0][0], chunk[-1][0], why)
-        return [reply for one in chunk for reply in self._serve([one])]
-
-    def run(self, requests: list) -> list:
-        """Replies to ``requests`` (``(sample_id, inputs)``), in their order."""
-        if not requests:
-            return []
-        size = max(1, min(MAX_CHUNK, -(-len(requests) // (4 * self.count))))
-        chunks = [requests[k : k + size] for k in range(0, len(requests), size)]
-        with ThreadPoolExecutor(max_workers=min(self.count, len(chunks))) as pool:
-            return [reply for replies in pool.map(self._serve, chunks) for reply in replies]
-
-    @staticmethod
-    def _close_all(workers: list[_Worker]) -> None:
-        for worker in workers:
-            worker.close()
-        workers.clear()
-
-    def close(self) -> None:
-        self._finalizer()
-
-
 class CommandRoute:
     """An external program, run once per shard (or per ``chunk_size`` rows) in its own
     scratch folder; ``threads`` calls may run at once."""
@@ -624,115 +492,3 @@ def _kill_group(process: subprocess.Popen) -> None:
     except (ProcessLookupError, PermissionError):
         pass
     process.wait()
-
-
-# ------------------------------------------------------------------ the model
-
-
-class UserModel(Model):
-    """A user model: its parameter space and its ``simulator:`` block.
-
-    ``entry`` is the study entry's key; ``build_dir`` the folder of its build
-    (``{build}``); ``env_python`` its environment's interpreter (``None``: the workflow's
-    own); ``work_root`` where the program's scratch folders go; ``threads`` how many worker
-    processes (per-sample callable) or program calls (command) run at once. ``workdir`` is
-    the folder that relative paths of the block are relative to.
-    """
-
-    name = "user"
-
-    def __init__(self, space: ParameterSpace, spec: SimulatorSpec, entry: str,
-                 build_dir: str | Path, env_python: str | None, work_root: str | Path,
-                 threads: int = 1, workdir: str | Path = ".") -> None:
-        self.name = space.name  # a user model is named by its space file
-        super().__init__(space)
-        self.spec, self.entry, self.threads = spec, entry, max(1, int(threads))
-        self.build_dir, self.work_root = Path(build_dir), Path(work_root)
-        self.env_python = env_python
-        workdir = Path(workdir).resolve()
-        self.warn = _WarnOnce()
-        if spec.command is not None:
-            self.route: Any = CommandRoute(space, spec, entry, self.build_dir,
-                                           env_python or sys.executable, self.work_root, workdir,
-                                           self.threads, self.warn)
-        elif not spec.batched:
-            self.route = PerSampleRoute(space, spec.callable, workdir, self.threads, env_python,
-                                        self.warn)
-        else:
-            target = load_callable(spec.callable, workdir)
-            if isinstance(target, type) and issubclass(target, Model):
-                inner = _instantiate(target, space)
-                self.route = BatchedRoute(space, inner.simulate, False, "the model", self.warn)
-            else:
-                self.route = BatchedRoute(space, target, True, "the callable", self.warn)
-
-    @property
-    def runs_whole_shard(self) -> bool:
-        """Whether a shard should reach :meth:`simulate` in one batch: a program is called
-        once per shard, or once per ``chunk_size`` rows of it, not once per batch."""
-        return self.spec.command is not None
-
-    def simulate(self, inputs: pd.DataFrame) -> pd.DataFrame:
-        """As :meth:`Model.simulate`; the index of ``inputs`` gives the sample ids (integers;
-        otherwise the rows are numbered from 0) that the simulator sees."""
-        values, status, reason = self.checked_inputs(inputs)
-        n = len(status)
-        index = inputs.index
-        ids = (index.to_numpy().astype(np.int64) if pd.api.types.is_integer_dtype(index)
-               else np.arange(n, dtype=np.int64))
-        valid = np.flatnonzero(status == OK)
-        columns = {c: np.full(n, np.nan) for c in self.space.output_columns}
-        if valid.size:
-            outcome = self.route.run(ids[valid], {k: v[valid] for k, v in values.items()})
-            status[valid], reason[valid] = outcome.status, outcome.reason
-            for column in columns:
-                columns[column][valid] = outcome.columns[column]
-        table = pd.DataFrame(columns, index=inputs.index)
-        table.loc[status != OK, self.space.output_columns] = np.nan
-        table["status"] = status.astype(str)
-        table["reason"] = reason.astype(str)
-        return table
-
-    def _simulate(self, values: dict[str, np.ndarray]):
-        """Unused: :meth:`simulate` runs the route itself (it needs the sample ids)."""
-        raise NotImplementedError("UserModel.simulate runs its simulator directly")
-
-    def close(self) -> None:
-        """Stop the worker processes of a per-sample callable (also done at exit)."""
-        if hasattr(self.route, "close"):
-            self.route.close()
-
-
-def _instantiate(cls: type[Model], space: ParameterSpace) -> Model:
-    """A Model subclass built with ``space``; one without its own ``name`` takes the space's."""
-    if getattr(cls, "name", None) is None:
-        cls = type(cls.__name__, (cls,), {"name": space.name, "__module__": cls.__module__})
-    return cls(space)
-
-
-def user_paths(entry: str, workdir: str | Path = ".") -> dict[str, Path]:
-    """The folders of a user entry: ``build``, ``env`` and ``work`` under
-    ``results/<entry>/simulator``."""
-    root = Path(workdir) / "results" / entry / "simulator"
-    return {"build": root / "build", "env": root / "env", "work": root / "work"}
-
-
-def build_user_model(settings: Any, threads: int = 1, workdir: str | Path = ".") -> UserModel:
-    """The :class:`UserModel` of a study entry's settings (``metacirc.config.ModelSettings``
-    with a ``simulator`` block); ``threads`` is the job's thread count."""
-    raw = getattr(settings, "simulator", None)
-    entry = settings.name
-    if raw is None:
-        raise ValueError(f"study entry {entry!r} has no simulator: block")
-    field = f"config field models.{entry}.simulator"
-    spec = parse_simulator(raw, field)
-    if not settings.space_file:
-        raise ValueError(f"config field models.{entry}.space_file: a user model needs one")
-    space = load_parameter_space(Path(workdir) / settings.space_file).with_options(
-        settings.options, f"config field models.{entry}.options"
-    )
-    paths = user_paths(entry, workdir)
-    env_python = (str(environment_python(paths["env"]).absolute())
-                  if spec.environment is not None else None)
-    return UserModel(space, spec, entry, paths["build"], env_python, paths["work"], threads,
-                     workdir)

@@ -1,33 +1,26 @@
-"""The ``simulator:`` block of a user model in a study: its settings, their checks, its builds.
+"""The ``simulator:`` block of a user model in a study: its settings and their checks.
 
-A study entry with a ``simulator:`` block runs a model of the user's own (see
-``metacirc.models.user``): a Python callable (``"path/to/file.py:function"`` or
-``"package.module:function"``, batched or per sample, or a :class:`~metacirc.models.base.Model`
-subclass), or an external program (``command:`` with ``{inputs}``/``{outputs}``
-placeholders). :func:`parse_simulator` turns the raw block into a :class:`SimulatorSpec`,
-raising :class:`SimulatorSpecError` naming the field and what it allows;
-:func:`simulator_problems` adds the checks that look outside the block (the callable
-imports, the program and the compiler are on ``PATH``, the requirements file exists) so
-that a study that cannot run fails before any job. :func:`build_simulator` and
-:func:`build_environment` are the logic of the rules that compile the program once and
-build its virtual environment once.
+:func:`parse_simulator` turns the raw block into a :class:`SimulatorSpec`, raising
+:class:`SimulatorSpecError` naming the field and what it allows; :func:`simulator_problems`
+adds the checks that look outside the block (the callable imports, the program and the
+compiler are on ``PATH``, the requirements file exists) so that a study that cannot run
+fails before any job; :func:`simulator_warnings` names what is allowed but likely a
+mistake. The placeholders of a ``command`` are listed in :data:`PLACEHOLDERS` and filled
+by :func:`fill_placeholders`.
 
-This module is light at import (no numpy, pandas, numba or TensorFlow).
+This module is light at import (the standard library and
+:mod:`metacirc.models.user.worker`; no numpy, pandas, numba or TensorFlow).
 """
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
-import os
 import shutil
 import string
-import subprocess
-import sys
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from metacirc.models.user.worker import is_path_callable, load_callable
 
 #: The table formats of the command route.
 FORMATS = ("csv", "parquet")
@@ -240,48 +233,6 @@ def parse_simulator(raw: dict, field: str = "simulator") -> SimulatorSpec:
     )
 
 
-def is_path_callable(target: str) -> bool:
-    """Whether ``"module:function"``'s module part is a file path (``x/y.py``), not a
-    dotted module name."""
-    module = target.rpartition(":")[0]
-    return module.endswith(".py") or "/" in module or os.sep in module
-
-
-def load_callable(target: str, workdir: str | Path = ".") -> Any:
-    """The object named by ``"path/to/file.py:name"`` (a path relative to ``workdir``) or
-    ``"package.module:name"``. The file's folder goes on ``sys.path`` so that it can import
-    its neighbours. Raises ``ImportError``/``AttributeError`` saying which part is wrong."""
-    module_part, _, name = target.rpartition(":")
-    if is_path_callable(target):
-        path = (Path(workdir) / module_part).resolve()
-        if not path.is_file():
-            raise ImportError(f"the file {module_part} does not exist (looked in {path.parent})")
-        module_name = f"metacirc_user_{path.stem}_{zlib.crc32(str(path).encode()):08x}"
-        module = sys.modules.get(module_name)
-        if module is None:
-            if str(path.parent) not in sys.path:
-                sys.path.insert(0, str(path.parent))
-            spec = importlib.util.spec_from_file_location(module_name, path)
-            if spec is None or spec.loader is None:
-                raise ImportError(f"cannot load {module_part} as a Python module")
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[module_name] = module
-            try:
-                spec.loader.exec_module(module)
-            except BaseException:
-                del sys.modules[module_name]
-                raise
-    else:
-        module = importlib.import_module(module_part)
-    try:
-        return getattr(module, name)
-    except AttributeError:
-        public = sorted(n for n in vars(module) if not n.startswith("_"))
-        raise AttributeError(
-            f"{module_part} has no {name!r}; it defines {public[:20]}"
-        ) from None
-
-
 def _on_path_or_file(program: str, workdir: Path) -> bool:
     if "/" in program:
         return (workdir / program).is_file() or Path(program).is_file()
@@ -399,188 +350,6 @@ def _callable_problems(target: Any, spec: SimulatorSpec, field: str, space: Any)
     return []
 
 
-# ------------------------------------------------------------------------ builds
-
-
 def fill_placeholders(words: tuple[str, ...] | list[str], values: dict[str, str]) -> list[str]:
     """``words`` with every ``{name}`` replaced by ``values[name]``."""
     return [word.format(**values) for word in words]
-
-
-def environment_python(env_dir: str | Path) -> Path:
-    """The interpreter of the virtual environment in ``env_dir``."""
-    return Path(env_dir) / "bin" / "python"
-
-
-def _run_logged(command: list[str], what: str, field: str, log: Any, cwd: str | Path = ".") -> None:
-    """Run ``command``; on failure raise a ``RuntimeError`` naming ``field``, the exit code
-    and the last lines of its output (all of which go to ``log``)."""
-    log.info("%s: %s", what, " ".join(command))
-    try:
-        result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, check=False)
-    except FileNotFoundError:
-        raise RuntimeError(
-            f"{field}: {what}: the program {command[0]!r} is not on PATH; install it or name "
-            f"another"
-        ) from None
-    for line in (result.stdout + result.stderr).splitlines():
-        log.info("  %s", line)
-    if result.returncode != 0:
-        tail = "\n".join((result.stdout + result.stderr).splitlines()[-STDERR_LINES * 4:])
-        raise RuntimeError(
-            f"{field}: {what} failed with exit code {result.returncode}: "
-            f"{' '.join(command)}\n{tail}"
-        )
-
-
-def build_simulator(spec: SimulatorSpec, build_dir: str | Path, marker: str | Path, log: Any,
-                    env_python: str | None = None) -> None:
-    """Run the block's ``build.command`` once (``{build}`` is ``build_dir``), then touch
-    ``marker``. A missing compiler is an error naming it and the field."""
-    if spec.build is None:
-        raise ValueError(f"{spec.field}: has no build: step")
-    build_dir = Path(build_dir)
-    build_dir.mkdir(parents=True, exist_ok=True)
-    values = {"build": str(build_dir), "python": env_python or sys.executable,
-              "workdir": str(build_dir), "inputs": "", "outputs": ""}
-    compiler = spec.build.command[0].format(**values)
-    if shutil.which(compiler) is None and not Path(compiler).is_file():
-        package = COMPILER_PACKAGES.get(Path(compiler).name)
-        hint = f" (Debian: apt-get install {package})" if package else ""
-        raise RuntimeError(
-            f"{spec.field}.build.command: {compiler!r} is not on PATH; install it{hint} or "
-            f"name another"
-        )
-    _run_logged(fill_placeholders(spec.build.command, values), "build", f"{spec.field}.build",
-                log)
-    _mark_built(marker)
-
-
-def _mark_built(marker: str | Path) -> None:
-    """Write the rule's marker file under a temporary name, then rename it into place."""
-    marker = Path(marker)
-    partial = marker.with_name(f".{marker.name}.partial")
-    partial.write_text("built\n")
-    os.replace(partial, marker)
-
-
-def build_environment(spec: SimulatorSpec, env_dir: str | Path, marker: str | Path,
-                      log: Any) -> None:
-    """Create a virtual environment in ``env_dir`` with ``environment.python`` and install
-    ``environment.requirements`` into it (``pip install -r``), then touch ``marker``. A
-    half-built environment from an earlier failure is removed first."""
-    if spec.environment is None:
-        raise ValueError(f"{spec.field}: has no environment: block")
-    env_dir = Path(env_dir)
-    if env_dir.exists():
-        shutil.rmtree(env_dir)
-    where = f"{spec.field}.environment"
-    _run_logged([spec.environment.python, "-m", "venv", str(env_dir)], "create venv", where, log)
-    python = str(environment_python(env_dir))
-    _run_logged([python, "-m", "pip", "install", "--disable-pip-version-check", "-r",
-                 spec.environment.requirements], "pip install", where, log)
-    _mark_built(marker)
-
-
-# ------------------------------------------------------------------ what the rules need
-# (workflow/rules/user_models.smk and simulate.smk; ``config`` is the validated study)
-
-
-def simulator_block(config: dict[str, Any], entry: str) -> dict[str, Any]:
-    """The raw ``simulator:`` block of study entry ``entry`` (``{}`` for a built-in model)."""
-    return (config["models"].get(entry) or {}).get("simulator") or {}
-
-
-def entry_folder(entry: str) -> str:
-    """The folder of a user entry's build, environment and scratch calls."""
-    return f"results/{entry}/simulator"
-
-
-def shard_needs(config: dict[str, Any], entry: str) -> list[str]:
-    """What a simulation shard of ``entry`` needs first: the markers of its build and of
-    its environment where its block has them (nothing for a built-in model)."""
-    block = simulator_block(config, entry)
-    needs = []
-    if block.get("build"):
-        needs.append(f"{entry_folder(entry)}/build/.built")
-    if block.get("environment"):
-        needs.append(f"{entry_folder(entry)}/env/.built")
-    return needs
-
-
-def build_needs(config: dict[str, Any], entry: str, space_file: str) -> list[str]:
-    """Inputs of the entry's build: its sources, its space file, and its environment (a
-    build command may run ``{python}``)."""
-    block = simulator_block(config, entry)
-    needs = [*(block.get("build") or {}).get("sources", []), space_file]
-    if block.get("environment"):
-        needs.append(f"{entry_folder(entry)}/env/.built")
-    return needs
-
-
-def environment_needs(config: dict[str, Any], entry: str) -> list[str]:
-    """Input of the entry's environment: its requirements file."""
-    return [(simulator_block(config, entry).get("environment") or {})["requirements"]]
-
-
-def rule_block(config: dict[str, Any], entry: str) -> dict[str, Any]:
-    """Rule params of the build rules: the entry's key and its raw block."""
-    return {"entry": entry, "simulator": simulator_block(config, entry)}
-
-
-def shard_threads(config: dict[str, Any], entry: str) -> int:
-    """Threads of a simulation shard: the entry's ``simulator.threads``, else
-    ``simulation.threads``."""
-    return simulator_block(config, entry).get("threads") or config["simulation"]["threads"]
-
-
-def shard_request(config: dict[str, Any], entry: str, key: str, attempt: int = 1) -> int | None:
-    """The entry's own ``simulator.mem_mb`` (MB) or ``simulator.runtime_min`` (minutes) for
-    its shards times ``attempt`` (a retry asks for more), or ``None`` where it gives none."""
-    own = simulator_block(config, entry).get(key)
-    return None if own is None else own * attempt
-
-
-# ------------------------------------------------------------------ per-sample worker
-# A worker of the per-sample route runs this file as a script (``python simulator.py
-# TARGET WORKDIR``), so that it needs nothing but the standard library and the user's own
-# module: it may run in the entry's own virtual environment. It answers pickled requests
-# (a list of ``(sample_id, inputs dict)``) on stdin with pickled replies (a list of
-# ``(sample_id, "ok", outputs dict)`` or ``(sample_id, "error", message)``) on stdout; what
-# the callable prints goes to stderr (the rule log).
-
-
-def _worker_main(target: str, workdir: str) -> int:
-    import pickle
-
-    channel_in = os.fdopen(os.dup(0), "rb")
-    channel_out = os.fdopen(os.dup(1), "wb")
-    os.dup2(2, 1)  # the callable's prints go to the log, not into the channel
-    sys.stdout = sys.stderr
-    try:
-        function = load_callable(target, workdir)
-    except BaseException as error:  # the user's module failed to import
-        pickle.dump(("import_error", f"{type(error).__name__}: {error}"), channel_out)
-        channel_out.flush()
-        return 1
-    pickle.dump(("ready", os.getpid()), channel_out)
-    channel_out.flush()
-    while True:
-        try:
-            request = pickle.load(channel_in)
-        except EOFError:
-            return 0
-        replies = []
-        for sample_id, inputs in request:
-            try:
-                outputs = function(inputs)
-                pickle.dumps(outputs)  # an unpicklable result fails this sample only
-                replies.append((sample_id, "ok", outputs))
-            except Exception as error:
-                replies.append((sample_id, "error", f"{type(error).__name__}: {error}"))
-        pickle.dump(replies, channel_out, protocol=pickle.HIGHEST_PROTOCOL)
-        channel_out.flush()
-
-
-if __name__ == "__main__":  # run by runpy (python -c ... simulator.py TARGET WORKDIR)
-    sys.exit(_worker_main(sys.argv[-2], sys.argv[-1]))
