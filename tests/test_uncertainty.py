@@ -1,5 +1,6 @@
-"""Emulator uncertainty: the NN ensemble, the split-conformal calibration of a spread and
-its coverage, and Sobol' intervals from the ensemble's members."""
+"""Emulator uncertainty: the NN ensemble (its members trained as one stacked network, each
+as if fitted alone), the split-conformal calibration of a spread and its coverage, and
+Sobol' intervals from the ensemble's members."""
 
 from __future__ import annotations
 
@@ -108,6 +109,8 @@ def test_ensemble_mean_spread_and_saved_state(ensemble, tmp_path):
     x_test, y_test = toy_table(2000, seed=6)
     members = ensemble.predict_members(x_test)
     assert len(members) == 3 and not np.allclose(members[0], members[1])  # own seeds
+    losses = [m.info["best_validation_loss"] for m in ensemble.members]
+    assert len(set(losses)) == 3  # own initial weights, validation rows and batch order
     mean = ensemble.predict(x_test)
     np.testing.assert_allclose(mean, np.mean([m.to_numpy() for m in members], axis=0))
     q2 = 1 - ((y_test - mean) ** 2).sum() / ((y_test - y_test.mean()) ** 2).sum()
@@ -124,6 +127,72 @@ def test_ensemble_mean_spread_and_saved_state(ensemble, tmp_path):
     np.testing.assert_array_equal(again.predict(x_test), mean)
     np.testing.assert_array_equal(again.predict_std(x_test), calibrated)
     assert sorted(p.name for p in (tmp_path / "e" / "members").iterdir()) == ["0", "1", "2"]
+
+
+def test_stacked_members_are_the_nn_members_fitted_alone(ensemble):
+    """Member k of the stacked fit is the nn surrogate of member k's seed fitted alone on
+    the ensemble's fitting rows: same early stopping, same accuracy (float rounding apart)."""
+    from metacirc.surrogates.ensemble import calibration_rows, member_seed
+
+    x, y = toy_table(1500, seed=5)
+    x_test, y_test = toy_table(2000, seed=6)
+    fit_rows, _ = calibration_rows(len(x), 0.1, 11)
+    settings = {k: v for k, v in TINY.items() if k != "members"}
+    for k, member in enumerate(ensemble.members):
+        alone = build_surrogate("nn", BOUNDS, ["y", "y_pos"], settings,
+                                seed=member_seed(11, k)).fit(x.iloc[fit_rows], y.iloc[fit_rows])
+        for key in ("epochs", "best_epoch", "steps", "n_fit", "n_validation"):
+            assert member.info[key] == alone.info[key], key
+        assert member.info["best_validation_loss"] == pytest.approx(
+            alone.info["best_validation_loss"], rel=1e-3)
+        stacked, single = member.predict(x_test), alone.predict(x_test)
+        rmse = lambda p: np.sqrt(((p - y_test) ** 2).mean())  # noqa: E731
+        np.testing.assert_allclose(rmse(stacked), rmse(single), rtol=0.02)
+        np.testing.assert_allclose(stacked, single, rtol=1e-3, atol=1e-3)
+
+
+def test_a_member_out_of_patience_stops_alone_and_keeps_its_best_weights():
+    """A member whose validation loss stops falling (all weights zero: only the output bias
+    learns) stops after ``patience`` epochs with its best weights while the other trains
+    on; each ends exactly as when trained in a stack of its own."""
+    pytest.importorskip("tensorflow")
+    from metacirc.surrogates.nn import dense_network
+    from metacirc.surrogates.stacked import train_stacked_networks
+    from metacirc.surrogates.tensorflow_setup import seed_everything, tf
+    from metacirc.surrogates.training import validation_split
+
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1.0, 1.0, size=(300, 3))
+    y = np.column_stack([np.sin(2.0 * x[:, 0]) + x[:, 1] ** 2, x[:, 2] * x[:, 0]])
+    y = (y - y.mean(axis=0)) / y.std(axis=0)
+    settings = {"learning_rate": 3e-3, "schedule": "cosine", "batch_size": 32,
+                "epochs": 120, "patience": 10, "validation_fraction": 0.2, "max_steps": 10**6}
+    seeds = [3, 4]
+
+    def networks(which: list[int]) -> list:
+        built = []
+        for k in which:
+            seed_everything(seeds[k])
+            network = dense_network(3, 2, [16, 16], "silu")
+            if k == 1:
+                network.set_weights([np.zeros_like(w) for w in network.get_weights()])
+            built.append(network)
+        return built
+
+    pair = networks([0, 1])
+    reports = train_stacked_networks(pair, x, y, settings, seeds)
+    learning, stuck = reports
+    assert stuck.epochs == stuck.best_epoch + settings["patience"] < learning.epochs
+    _, rows = validation_split(len(x), settings["validation_fraction"], seeds[1])
+    predicted = pair[1](tf.constant(x[rows], tf.float32)).numpy()
+    assert float(np.mean((predicted - y[rows]) ** 2)) == pytest.approx(
+        stuck.best_validation_loss, rel=1e-5)  # the best weights, not the last
+    for k in (0, 1):
+        (single,) = networks([k])
+        (report,) = train_stacked_networks([single], x, y, settings, [seeds[k]])
+        assert report == reports[k]
+        for a, b in zip(single.get_weights(), pair[k].get_weights(), strict=True):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_the_compiled_predictor_gives_the_ensemble_mean_and_calibrated_std(ensemble):
@@ -165,7 +234,7 @@ def toy_table(n, seed):
     y = np.sin(x[:, 0]) + 7.0 * np.sin(x[:, 1]) ** 2
     return pd.DataFrame(x, columns=["x1", "x2", "x3"]), pd.DataFrame({"y": y, "y_pos": y + 20})
 x, y = toy_table(300, seed=8)
-settings = {"members": 2, "epochs": 30, "patience": 30, "max_steps": 150, "batch_size": 64}
+settings = {"members": 3, "epochs": 30, "patience": 30, "max_steps": 150, "batch_size": 64}
 e = build_surrogate("nn_ensemble", BOUNDS, ["y", "y_pos"], settings, seed=4,
                     threads=int(sys.argv[1])).fit(x, y)
 x_test, _ = toy_table(50, seed=9)
@@ -176,7 +245,8 @@ print(json.dumps([e.predict(x_test).to_numpy().tolist(),
 
 @pytest.mark.slow
 def test_ensemble_fit_does_not_depend_on_threads():
-    """Members one after another (1 thread) or in worker processes (2): the same bits."""
+    """Three members as one stack (1 thread) or as stacks of two and one in two worker
+    processes (2 threads): the same bits."""
     pytest.importorskip("tensorflow")
     outputs = [
         subprocess.run([sys.executable, "-c", DETERMINISM, str(threads)], cwd=REPO,
@@ -200,7 +270,12 @@ def test_same_seed_same_ensemble_and_same_saved_spec(tmp_path):
         fits.append((e.predict(x_test), e.predict_std(x_test)))
     pd.testing.assert_frame_equal(fits[0][0], fits[1][0], check_exact=True)
     pd.testing.assert_frame_equal(fits[0][1], fits[1][1], check_exact=True)
-    for name in ("surrogate.json", "calibration.npz"):
+    saved = sorted(p.relative_to(tmp_path / "0") for p in (tmp_path / "0").rglob("*")
+                   if p.is_file() and p.name != "timing.json")  # fmt: skip
+    assert {"surrogate.json", "calibration.npz"} <= {str(p) for p in saved}
+    assert {p.name for p in saved if p.parts[0] == "members"} >= {"network.keras",
+                                                                  "output_scaler.npz"}
+    for name in saved:  # every file but the fit times: the same bytes
         assert (tmp_path / "0" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
     other = build_surrogate("nn_ensemble", BOUNDS, ["y", "y_pos"], settings, seed=5).fit(x, y)
     assert not np.allclose(other.predict(x_test), fits[0][0])

@@ -10,10 +10,17 @@ split-conformal scores (:mod:`metacirc.surrogates.calibration`): :meth:`predict_
 gives the calibrated standard deviation (the one-sigma half-width) and
 :meth:`predict_interval` the calibrated central interval of any level.
 
-Members are fitted on one TensorFlow thread each, so the fit does not depend on
-``threads``: with ``threads = 1`` one after another in this process, with more in up to
-``threads`` worker processes side by side (TensorFlow's seeds and thread pools are per
-process, so members cannot share one process concurrently and stay reproducible).
+The members are trained together as one stacked network
+(:mod:`metacirc.surrogates.stacked`): one compiled epoch runs every member's steps as
+batched matrix products, each member with its own initial weights, validation split,
+batch order, Adam state and early stopping, as if fitted alone (its test predictions lie
+within about 1e-6 of the ``nn`` fit of its seed); then each member's weights go into an
+ordinary ``nn`` network. With ``threads = 1`` all members are one stack in this process;
+with more they are split into up to ``threads`` groups, each one stack on one TensorFlow
+thread in a worker process of its own: the step is bound by its arithmetic, which side-by-
+side processes share out better than TensorFlow's threads within a step of these small
+matrices. A member's numbers do not depend on the group it is trained in, so the fit does
+not depend on ``threads``.
 
 Saved state: ``members/<k>/`` (each a saved ``nn`` surrogate, with its own fit time) and
 ``calibration.npz``; the spec's ``info`` holds no time, so identical fits save identical files.
@@ -26,7 +33,9 @@ import pickle
 import subprocess
 import sys
 import tempfile
+import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -65,18 +74,17 @@ def calibration_rows(n: int, fraction: float, seed: int) -> tuple[np.ndarray, np
     return np.sort(order[n_calibration:]), np.sort(order[:n_calibration])
 
 
-def fit_member_job(job_file: str | Path) -> Path:
-    """Fit the member described by the pickled job ``job_file`` on one TensorFlow thread
-    and save it in the job's ``directory`` (what a worker process runs)."""
-    from metacirc.surrogates.registry import build_surrogate
-
+def fit_members_job(job_file: str | Path) -> None:
+    """Fit the group of members described by the pickled job ``job_file`` as one stack on
+    one TensorFlow thread and save member ``k`` in ``<directory>/<k>`` (what a worker
+    process runs)."""
     with open(job_file, "rb") as handle:
         job = pickle.load(handle)  # written by EnsembleSurrogate._fit_in_processes
-    member = build_surrogate(MEMBER_METHOD, job["inputs"], job["outputs"], job["settings"],
-                             seed=job["seed"], threads=1)  # fmt: skip
-    member.fit(job["x"], job["y"])
-    member.save(job["directory"])
-    return Path(job["directory"])
+    ensemble = EnsembleSurrogate(job["inputs"], job["outputs"], job["settings"], job["seed"],
+                                 threads=1)  # fmt: skip
+    members = ensemble._stacked_members(job["x"], job["y"], job["seeds"])
+    for k, member in zip(job["members"], members, strict=True):
+        member.save(Path(job["directory"]) / str(k))
 
 
 def _run_worker(job_file: Path) -> None:
@@ -153,14 +161,8 @@ class EnsembleSurrogate(Surrogate):
     def _fit(self, x: np.ndarray, y: np.ndarray) -> None:
         count, fraction = self._checked_settings()
         fit_rows, calibration = calibration_rows(len(x), fraction, self.seed)
-        columns = self.input_names
-        x_fit = pd.DataFrame(x[fit_rows], columns=columns)
-        y_fit = pd.DataFrame(y[fit_rows], columns=self.output_names)
         seeds = [member_seed(self.seed, k) for k in range(count)]
-        if self.threads > 1 and count > 1:
-            self.members = self._fit_in_processes(x_fit, y_fit, seeds)
-        else:
-            self.members = [self._new_member(s).fit(x_fit, y_fit) for s in seeds]
+        self.members = self._fit_members(x[fit_rows], y[fit_rows], seeds)
         predictions = self._member_predictions(x[calibration])
         self.calibration = SpreadCalibration.fit(
             predictions.mean(axis=0), self._raw_std(predictions), y[calibration]
@@ -206,22 +208,69 @@ class EnsembleSurrogate(Surrogate):
         return build_surrogate(MEMBER_METHOD, self.inputs, self.output_names,
                                self.member_settings(), seed=seed, threads=1)  # fmt: skip
 
-    def _fit_in_processes(
-        self, x_fit: pd.DataFrame, y_fit: pd.DataFrame, seeds: list[int]
-    ) -> list[Surrogate]:
-        """Members fitted side by side in ``threads`` worker processes, read back here."""
+    def _fit_members(self, x: np.ndarray, y: np.ndarray, seeds: list[int]) -> list[Surrogate]:
+        """The ``nn`` members of ``seeds`` fitted on ``x`` (n, d) and ``y`` (n, m), physical
+        units: one stack here (``threads = 1``), or stacks side by side in worker processes."""
+        if self.threads > 1 and len(seeds) > 1:
+            return self._fit_in_processes(x, y, seeds)
+        return self._stacked_members(x, y, seeds)
+
+    def _stacked_members(self, x: np.ndarray, y: np.ndarray, seeds: list[int]) -> list[Surrogate]:
+        """The members of ``seeds`` trained together in this process
+        (:func:`~metacirc.surrogates.stacked.train_stacked_networks`), physical units.
+
+        Each member is set up as an ``nn`` fit sets itself up: the output scaler of the
+        fitting rows, then the network initialised from the member's seed. Each member's
+        ``fit_seconds`` is its share (1/M) of the stack's fit time (s)."""
+        from metacirc.surrogates.nn import dense_network
+        from metacirc.surrogates.scaling import OutputScaler
+        from metacirc.surrogates.stacked import train_stacked_networks
+        from metacirc.surrogates.tensorflow_setup import configure_tensorflow, seed_everything
+
+        start = time.perf_counter()
+        configure_tensorflow(self.threads)
+        settings = self.member_settings()
+        scaler = OutputScaler.fit(y, log_positive=bool(settings["log_outputs"]))
+        members = [self._new_member(seed) for seed in seeds]
+        for member, seed in zip(members, seeds, strict=True):
+            seed_everything(seed)  # the initial weights of an nn fit of this seed
+            member.output_scaler = replace(scaler)
+            member.network = dense_network(x.shape[1], y.shape[1],
+                                           list(settings["hidden_layers"]),
+                                           settings["activation"])  # fmt: skip
+        reports = train_stacked_networks(
+            [member.network for member in members],
+            members[0].input_scaler.transform(x),
+            scaler.transform(y),
+            settings,
+            seeds,
+        )
+        seconds = (time.perf_counter() - start) / len(members)
+        constant = [name for name, c in zip(self.output_names, scaler.constant, strict=True)
+                    if c]  # fmt: skip
+        for member, report in zip(members, reports, strict=True):
+            member.info = {**report.as_dict(), "logged_outputs": int(scaler.logged.sum()),
+                           "constant_outputs": constant}  # fmt: skip
+            member.n_train, member.fit_seconds, member.fitted = len(x), seconds, True
+        return members
+
+    def _fit_in_processes(self, x: np.ndarray, y: np.ndarray, seeds: list[int]) -> list[Surrogate]:
+        """Members split into up to ``threads`` groups of consecutive members, each group
+        one stack in a worker process of its own (one TensorFlow thread), read back here."""
         from metacirc.surrogates.registry import load_surrogate
 
+        groups = [g for g in np.array_split(np.arange(len(seeds)), self.threads) if len(g)]
         with tempfile.TemporaryDirectory(prefix="nn_ensemble_") as scratch:
             job_files = []
-            for k, seed in enumerate(seeds):
+            for g, group in enumerate(groups):
                 job = {"inputs": list(self.inputs), "outputs": self.output_names,
-                       "settings": self.member_settings(), "seed": seed, "x": x_fit,
-                       "y": y_fit, "directory": str(Path(scratch) / str(k))}  # fmt: skip
-                job_files.append(Path(scratch) / f"member_{k}.pkl")
+                       "settings": self.settings, "seed": self.seed, "x": x, "y": y,
+                       "seeds": [seeds[k] for k in group], "members": [int(k) for k in group],
+                       "directory": scratch}  # fmt: skip
+                job_files.append(Path(scratch) / f"group_{g}.pkl")
                 with open(job_files[-1], "wb") as handle:
                     pickle.dump(job, handle, protocol=pickle.HIGHEST_PROTOCOL)
-            with ThreadPoolExecutor(max_workers=min(self.threads, len(seeds))) as pool:
+            with ThreadPoolExecutor(max_workers=len(groups)) as pool:
                 list(pool.map(_run_worker, job_files))
             return [load_surrogate(Path(scratch) / str(k), self.threads)
                     for k in range(len(seeds))]  # fmt: skip
@@ -278,4 +327,4 @@ class EnsembleSurrogate(Surrogate):
 
 
 if __name__ == "__main__":  # a worker process of EnsembleSurrogate._fit_in_processes
-    fit_member_job(sys.argv[1])
+    fit_members_job(sys.argv[1])
