@@ -4,7 +4,12 @@ Solver: blood volume is conserved to round-off (plain and accelerated, and with 
 calibration it changes by exactly the volume reported as added); a slow linear mode with a
 known periodic solution is reached within the tolerance where a plain cycle-to-cycle test
 stops far away; a volume calibration reaches its target mean; failing samples (non-finite,
-cycle cap) are reported and not raised; results do not depend on the batch or threads.
+cycle cap) are reported and not raised; results do not depend on the batch or threads; a
+tabulated drive (the liver model's chamber elastances) gives the solution of the right-hand
+side that computes it itself.
+
+Components: the valve law's fast evaluation equals it to round-off; the distensible
+conductance is the reciprocal of the distensible resistance.
 """
 
 from __future__ import annotations
@@ -17,9 +22,17 @@ import pytest
 from metacirc.models import cycle_outputs as co
 from metacirc.models import liver
 from metacirc.models.components.elastance import activation, chamber_pressure
-from metacirc.models.components.valves import VALVE_R_MAX, VALVE_R_MIN, valve_flow
+from metacirc.models.components.valves import (
+    VALVE_R_MAX,
+    VALVE_R_MIN,
+    valve_constants,
+    valve_constants_at,
+    valve_flow,
+    valve_flow_from_constants,
+)
 from metacirc.models.components.vessels import (
     compliance_pressure,
+    distensible_conductance,
     distensible_resistance,
     quadratic_resistance_flow,
     resistance_flow,
@@ -27,6 +40,7 @@ from metacirc.models.components.vessels import (
     tube_resistance,
 )
 from metacirc.models.solver import (
+    Drive,
     MeanCalibration,
     PeriodicOptions,
     model_function,
@@ -171,13 +185,38 @@ def test_failures_are_reported_not_raised():
     assert capped.cycles[0] == 3 and not capped.converged[0] and capped.finite[0]
 
 
+def test_a_tabulated_drive_gives_the_solution_of_the_direct_right_hand_side():
+    values, params, y0, model = liver_batch(5, seed=14)
+    calibration = liver.calibration_for(values, params, model.settings)
+    steps = model.steps_per_cycle(params)
+    common = (liver.N_OBSERVED, y0, params, params[:, liver.P_PERIOD], model.solver_options,
+              calibration, steps, liver.state_floor())
+    direct = solve_periodic(liver.liver_rhs, liver.liver_observe, *common)
+    driven = solve_periodic(liver.liver_rhs_driven, liver.liver_observe_driven, *common,
+                            drive=liver.DRIVE)
+    assert direct.converged.all() and driven.converged.all()
+    np.testing.assert_array_equal(driven.cycles, direct.cycles)
+    np.testing.assert_allclose(driven.state, direct.state, rtol=1e-10)
+    scale = np.abs(direct.observed).max(axis=1, keepdims=True)
+    np.testing.assert_allclose(driven.observed, direct.observed, rtol=0, atol=1e-10 * scale.max())
+    # The drive is written into each sample's own copy of its row, not into the caller's.
+    assert np.isnan(params[:, liver.P_ELASTANCE:]).all()
+
+
 def test_results_do_not_depend_on_batch_position_or_threads():
     _, params, y0, model = liver_batch(7, seed=13)
     options = model.solver_options
+    for functions, drive in (((liver.liver_rhs, liver.liver_observe), None),
+                             ((liver.liver_rhs_driven, liver.liver_observe_driven), liver.DRIVE)):
+        _check_independence(functions, drive, params, y0, options)
+
+
+def _check_independence(functions, drive, params, y0, options):
+    """Batch order, batch size and thread count leave every result bit for bit alone."""
 
     def run(rows):
-        return solve_periodic(liver.liver_rhs, liver.liver_observe, liver.N_OBSERVED, y0[rows],
-                              params[rows], params[rows, liver.P_PERIOD], options)
+        return solve_periodic(*functions, liver.N_OBSERVED, y0[rows], params[rows],
+                              params[rows, liver.P_PERIOD], options, drive=drive)
 
     rows = np.arange(len(y0))
     full = run(rows)
@@ -205,6 +244,12 @@ def test_bad_arguments_are_errors():
     with pytest.raises(ValueError, match="multiples"):
         solve_periodic(toy_rhs, toy_observe, 2, y0, params, period,
                        steps_per_cycle=np.array([250]))
+    with pytest.raises(ValueError, match="drive's slots"):
+        solve_periodic(toy_rhs, toy_observe, 2, y0, params, period,
+                       drive=Drive(liver.liver_drive, 2, 4))
+    with pytest.raises(TypeError, match="drive_function"):
+        solve_periodic(toy_rhs, toy_observe, 2, y0, params, period,
+                       drive=Drive(lambda t, p, out: None, 0, 1))
 
 
 def test_steps_follow_the_fastest_time_constant():
@@ -244,6 +289,10 @@ def test_components():
     assert compliance_pressure(130.0, 1.5, 10.0) == pytest.approx(80.0)
     assert distensible_resistance(12.0, 0.3, 12.0, 50.0, 4.0) == pytest.approx(0.3)
     assert distensible_resistance(14.0, 0.3, 12.0, 50.0, 4.0) < 0.3
+    for pressure in (-20.0, 5.0, 12.0, 14.0, 40.0):  # -20: collapsed to 1 % of V_ref
+        assert distensible_conductance(pressure, 1.0 / 0.3, 12.0, 50.0, 4.0) == pytest.approx(
+            1.0 / distensible_resistance(pressure, 0.3, 12.0, 50.0, 4.0), rel=1e-14)
+    assert distensible_conductance(30.0, 2.5, 12.0, 1.0, 0.0) == 2.5
     # Poiseuille and loss in mmHg units: a 1 cm, 10 cm tube.
     assert tube_resistance(1.0, 10.0, 0.035) == pytest.approx(
         8 * 0.035 * 10.0 / (math.pi * 0.5**4) / 1333.22)
@@ -252,6 +301,16 @@ def test_components():
     lo, hi = math.log10(VALVE_R_MIN), math.log10(VALVE_R_MAX)
     assert valve_flow(10.0, 0.0, lo, hi, 200.0) == pytest.approx(10.0 / VALVE_R_MIN, rel=3e-3)
     assert valve_flow(0.0, 10.0, lo, hi, 200.0) == pytest.approx(-10.0 / VALVE_R_MAX, rel=3e-3)
+    # Fast valve evaluation: the same law to round-off, either side of its switch, for the
+    # default valve and one with other resistances and steepness.
+    pressures = np.concatenate([np.linspace(-100.0, 100.0, 4001),
+                                np.geomspace(1e-7, 100.0, 400), -np.geomspace(1e-7, 100.0, 400)])
+    for r_min, r_max, steepness in ((VALVE_R_MIN, VALVE_R_MAX, 200.0), (0.003, 1e6, 20.0)):
+        lo, hi = math.log10(r_min), math.log10(r_max)
+        constants = valve_constants_at(valve_constants(lo, hi, steepness), 0)
+        fast = np.array([valve_flow_from_constants(dp, 0.0, constants) for dp in pressures])
+        law = np.array([valve_flow(dp, 0.0, lo, hi, steepness) for dp in pressures])
+        np.testing.assert_allclose(fast, law, rtol=1e-13, atol=0)
     # Activation: 0 before onset, 1 at the end of contraction, continuous, periodic.
     period, onset, tc, tr = 0.8, 0.64, 0.136, 0.136
     assert activation(0.3, period, onset, tc, tr) == 0.0

@@ -68,7 +68,22 @@ fastest time constant is short (:func:`fastest_time_constant`); Anderson-acceler
 periodic state, the calibration folded into the accelerated map. The cardiac output is
 read as the mean outflow of the systemic arteries, equal to the mean aortic-valve flow over
 a periodic beat and free of the valve flow's sharp edges. Per run (calibration and
-resection) about 18 beats; the tests hold every output to 0.5 % of scipy's Radau.
+resection) about 19.5 beats; the tests hold every output to 0.5 % of scipy's Radau.
+
+The right-hand side is what a run costs (4 evaluations per step, 200–400 steps per beat),
+so it is written for speed without changing the equations (outputs agree with the plain
+formulation to about 1e-11, relative):
+
+- the four chamber elastances depend on time alone: they are the model's drive
+  (:data:`DRIVE`), tabulated by the solver once per sample over a beat instead of four
+  cosines per evaluation (:class:`~metacirc.models.solver.Drive`; the solves use
+  :func:`liver_rhs_driven`, while :func:`liver_rhs` computes them itself for callers
+  outside the solver, such as a scipy reference);
+- the valves use :func:`~metacirc.models.components.valves.valve_flow_from_constants`, the
+  same law with a power series in place of the arctangent and the exponential away from
+  the switch, its constants kept in the parameter row (``P_VALVE``);
+- the helpers are inlined and take scalars or tuples where an array would make numba count
+  references (atomic operations) on every evaluation.
 """
 
 from __future__ import annotations
@@ -91,14 +106,21 @@ from metacirc.models.base import (
     ok_status,
 )
 from metacirc.models.catalog import shipped_space
-from metacirc.models.components.elastance import activation, chamber_pressure
-from metacirc.models.components.valves import valve_flow
-from metacirc.models.components.vessels import distensible_resistance
+from metacirc.models.components.elastance import activation
+from metacirc.models.components.valves import (
+    VALVE_N_CONSTANTS,
+    valve_constants,
+    valve_constants_at,
+    valve_flow_from_constants,
+)
+from metacirc.models.components.vessels import distensible_conductance
 from metacirc.models.options import settle_options
 from metacirc.models.solver import (
+    Drive,
     MeanCalibration,
     PeriodicOptions,
     PeriodicSolution,
+    drive_function,
     model_function,
     solve_periodic,
     steps_for_time_constant,
@@ -132,7 +154,11 @@ P_DISTENSIBILITY, P_PORTAL_REF = range(42, 44)
 P_E_AR, P_E_PV, P_E_SV, P_E_VC, P_E_PA, P_E_PVN = range(44, 50)
 P_G_HA, P_G_DIG, P_G_SPLANCHNIC, P_G_LIVER, P_G_REM, P_G_VEN, P_G_VC, P_G_PA, P_G_PVN = range(
     50, 59)
-N_PARAMS = 59
+# The valves' constants (components.valves.valve_constants), then the drive's slots: the
+# four chamber elastances (mmHg/mL) at the time of the current call, written by the solver.
+P_VALVE = 59
+P_ELASTANCE = P_VALVE + VALVE_N_CONSTANTS
+N_PARAMS = P_ELASTANCE + 4
 
 # Observed channels.
 (O_P_LA, O_P_LV, O_P_RA, O_P_RV, O_P_AR, O_P_PV, O_P_SV, O_P_VC, O_P_PA, O_P_PVN,
@@ -153,14 +179,7 @@ EXTRA_NAMES = (
 )
 
 
-@numba.njit(cache=True)
-def _activation(t, p, k, period):
-    """Activation e(t) of chamber ``k`` (0 LA, 1 LV, 2 RA, 3 RV)."""
-    base = P_CHAMBER + 6 * k
-    return activation(t, period, p[base + 2], p[base + 3], p[base + 4])
-
-
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _same_timing(p, j, k):
     """Whether chambers ``j`` and ``k`` share onset, contraction and relaxation times."""
     a = P_CHAMBER + 6 * j
@@ -168,60 +187,86 @@ def _same_timing(p, j, k):
     return p[a + 2] == p[b + 2] and p[a + 3] == p[b + 3] and p[a + 4] == p[b + 4]
 
 
-@numba.njit(cache=True)
-def _chamber_pressures(t, y, p):
+@numba.njit(cache=True, inline="always")
+def _elastances(t, p):
+    """Elastances (mmHg/mL) of LA, LV, RA, RV at time ``t`` (s), as a tuple.
+
+    The right chambers reuse the left chambers' activation when their timings are equal
+    (the default), which saves half of the cosines.
+    """
+    period = p[P_PERIOD]
+    b = P_CHAMBER
+    act_la = activation(t, period, p[b + 2], p[b + 3], p[b + 4])
+    act_lv = activation(t, period, p[b + 8], p[b + 9], p[b + 10])
+    act_ra = act_la if _same_timing(p, 0, 2) else activation(t, period, p[b + 14],
+                                                             p[b + 15], p[b + 16])
+    act_rv = act_lv if _same_timing(p, 1, 3) else activation(t, period, p[b + 20],
+                                                             p[b + 21], p[b + 22])
+    return (p[b + 1] + p[b] * act_la, p[b + 7] + p[b + 6] * act_lv,
+            p[b + 13] + p[b + 12] * act_ra, p[b + 19] + p[b + 18] * act_rv)
+
+
+@drive_function
+def liver_drive(t, p, out):
+    """The four chamber elastances (mmHg/mL) at time ``t`` (s): the model's drive.
+
+    The solver tabulates them once per sample over a beat and writes them into
+    ``p[P_ELASTANCE : P_ELASTANCE + 4]`` before each call of :func:`liver_rhs_driven` and
+    :func:`liver_observe_driven` (:data:`DRIVE`).
+    """
+    out[0], out[1], out[2], out[3] = _elastances(t, p)
+
+
+@numba.njit(cache=True, inline="always")
+def _chamber_pressures(y, p, e_la, e_lv, e_ra, e_rv):
     """Pressures (mmHg, against the atmosphere) of LA, LV, RA, RV, as a tuple.
 
-    Transmural pressure from the elastance plus the intrathoracic pressure ``y[TH]``. The
-    right chambers reuse the left chambers' activation when their timings are equal (the
-    default), which saves half of the cosines.
+    Transmural pressure E·(V − V0) at the elastances ``e_*`` (mmHg/mL) plus the
+    intrathoracic pressure ``y[TH]``.
     """
     thorax = y[TH]
-    period = p[P_PERIOD]
-    act_la = _activation(t, p, 0, period)
-    act_lv = _activation(t, p, 1, period)
-    act_ra = act_la if _same_timing(p, 0, 2) else _activation(t, p, 2, period)
-    act_rv = act_lv if _same_timing(p, 1, 3) else _activation(t, p, 3, period)
     b = P_CHAMBER
     return (
-        chamber_pressure(y[LA], p[b], p[b + 1], act_la, p[b + 5]) + thorax,
-        chamber_pressure(y[LV], p[b + 6], p[b + 7], act_lv, p[b + 11]) + thorax,
-        chamber_pressure(y[RA], p[b + 12], p[b + 13], act_ra, p[b + 17]) + thorax,
-        chamber_pressure(y[RV], p[b + 18], p[b + 19], act_rv, p[b + 23]) + thorax,
+        e_la * (y[LA] - p[b + 5]) + thorax,
+        e_lv * (y[LV] - p[b + 11]) + thorax,
+        e_ra * (y[RA] - p[b + 17]) + thorax,
+        e_rv * (y[RV] - p[b + 23]) + thorax,
     )
 
 
-@numba.njit(cache=True)
-def _liver_conductance(pressure_pv, p):
+@numba.njit(cache=True, inline="always")
+def _liver_conductance(pressure_pv, conductance, pressure_ref, distensibility):
     """Conductance of the (remaining) liver, mL/s/mmHg, at portal pressure ``pressure_pv``.
 
-    Constant unless the distensibility κ (1/mmHg) is set: then the sinusoidal bed is a
-    distensible tube, R = R_ref·(V_ref/V)² with V/V_ref = 1 + κ·(P_PV − P_ref), P_ref the
-    pre-operative target portal pressure.
+    ``conductance`` (mL/s/mmHg) unless the distensibility κ (1/mmHg) is set: then the
+    sinusoidal bed is a distensible tube, R = R_ref·(V_ref/V)² with
+    V/V_ref = 1 + κ·(P_PV − P_ref), P_ref (``pressure_ref``, mmHg) the pre-operative
+    target portal pressure. Written without a branch (with κ = 0 the law gives
+    ``conductance`` exactly) and on scalars, so that inlined it adds no reference counting
+    to the right-hand side.
     """
-    if p[P_DISTENSIBILITY] == 0.0:
-        return p[P_G_LIVER]
-    return 1.0 / distensible_resistance(pressure_pv, p[P_R_LIVER], p[P_PORTAL_REF], 1.0,
-                                        p[P_DISTENSIBILITY])
+    return distensible_conductance(pressure_pv, conductance, pressure_ref, 1.0, distensibility)
 
 
-@model_function
-def liver_rhs(t, y, p, dydt):
-    """Volume rates (mL/s) of the ten compartments at time ``t`` (s); see the module doc."""
-    pressure_la, pressure_lv, pressure_ra, pressure_rv = _chamber_pressures(t, y, p)
+@numba.njit(cache=True, inline="always")
+def _volume_rates(y, p, e_la, e_lv, e_ra, e_rv, dydt):
+    """Volume rates (mL/s) at the chamber elastances ``e_*`` (mmHg/mL); see the module doc."""
+    pressure_la, pressure_lv, pressure_ra, pressure_rv = _chamber_pressures(
+        y, p, e_la, e_lv, e_ra, e_rv)
     pressure_ar = y[AR] * p[P_E_AR]
     pressure_pv = y[PV] * p[P_E_PV]
     pressure_sv = y[SV] * p[P_E_SV]
     pressure_vc = y[VC] * p[P_E_VC]
     pressure_pa = y[PA] * p[P_E_PA] + y[TH]
     pressure_pvn = y[PVN] * p[P_E_PVN] + y[TH]
-    lo, hi, k = p[P_LOG_RMIN], p[P_LOG_RMAX], p[P_STEEPNESS]
-    q_mitral = valve_flow(pressure_la, pressure_lv, lo, hi, k)
-    q_aortic = valve_flow(pressure_lv, pressure_ar, lo, hi, k)
-    q_tricuspid = valve_flow(pressure_ra, pressure_rv, lo, hi, k)
-    q_pulmonary = valve_flow(pressure_rv, pressure_pa, lo, hi, k)
+    valve = valve_constants_at(p, P_VALVE)
+    q_mitral = valve_flow_from_constants(pressure_la, pressure_lv, valve)
+    q_aortic = valve_flow_from_constants(pressure_lv, pressure_ar, valve)
+    q_tricuspid = valve_flow_from_constants(pressure_ra, pressure_rv, valve)
+    q_pulmonary = valve_flow_from_constants(pressure_rv, pressure_pa, valve)
     q_splanchnic = (pressure_ar - pressure_pv) * p[P_G_SPLANCHNIC]
-    q_liver = (pressure_pv - pressure_vc) * _liver_conductance(pressure_pv, p)
+    q_liver = (pressure_pv - pressure_vc) * _liver_conductance(
+        pressure_pv, p[P_G_LIVER], p[P_PORTAL_REF], p[P_DISTENSIBILITY])
     q_remaining = (pressure_ar - pressure_sv) * p[P_G_REM]
     q_veins = (pressure_sv - pressure_vc) * p[P_G_VEN]
     q_cava = (pressure_vc - pressure_ra) * p[P_G_VC]
@@ -240,6 +285,48 @@ def liver_rhs(t, y, p, dydt):
     dydt[TH] = 0.0
 
 
+@numba.njit(cache=True, inline="always")
+def _observables(y, p, e_la, e_lv, e_ra, e_rv, out):
+    """Observables (see :func:`liver_observe`) at the chamber elastances ``e_*``."""
+    out[O_P_LA], out[O_P_LV], out[O_P_RA], out[O_P_RV] = _chamber_pressures(
+        y, p, e_la, e_lv, e_ra, e_rv)
+    out[O_P_AR] = y[AR] * p[P_E_AR]
+    out[O_P_PV] = y[PV] * p[P_E_PV]
+    out[O_P_SV] = y[SV] * p[P_E_SV]
+    out[O_P_VC] = y[VC] * p[P_E_VC]
+    out[O_P_PA] = y[PA] * p[P_E_PA] + y[TH]
+    out[O_P_PVN] = y[PVN] * p[P_E_PVN] + y[TH]
+    out[O_Q_AV] = valve_flow_from_constants(out[O_P_LV], out[O_P_AR],
+                                            valve_constants_at(p, P_VALVE))
+    out[O_Q_HA] = (out[O_P_AR] - out[O_P_PV]) * p[P_G_HA]
+    out[O_Q_DIG] = (out[O_P_AR] - out[O_P_PV]) * p[P_G_DIG]
+    out[O_Q_LIVER] = (out[O_P_PV] - out[O_P_VC]) * _liver_conductance(
+        out[O_P_PV], p[P_G_LIVER], p[P_PORTAL_REF], p[P_DISTENSIBILITY])
+    out[O_V_LA] = y[LA]
+    out[O_V_LV] = y[LV]
+    out[O_V_RA] = y[RA]
+    out[O_V_RV] = y[RV]
+    out[O_Q_ARTERIAL] = out[O_Q_HA] + out[O_Q_DIG] + (out[O_P_AR] - out[O_P_SV]) * p[P_G_REM]
+
+
+@model_function
+def liver_rhs(t, y, p, dydt):
+    """Volume rates (mL/s) of the ten compartments at time ``t`` (s); see the module doc.
+
+    Self-contained (the elastances computed from ``t``), for callers outside the solver
+    such as a scipy reference; the model's solves use :func:`liver_rhs_driven`.
+    """
+    e_la, e_lv, e_ra, e_rv = _elastances(t, p)
+    _volume_rates(y, p, e_la, e_lv, e_ra, e_rv, dydt)
+
+
+@model_function
+def liver_rhs_driven(t, y, p, dydt):
+    """:func:`liver_rhs` with the elastances read from ``p[P_ELASTANCE:]`` (:data:`DRIVE`)."""
+    _volume_rates(y, p, p[P_ELASTANCE], p[P_ELASTANCE + 1], p[P_ELASTANCE + 2],
+                  p[P_ELASTANCE + 3], dydt)
+
+
 @model_function
 def liver_observe(t, y, p, out):
     """Pressures (mmHg), flows (mL/s) and chamber volumes (mL) at time ``t`` (s).
@@ -248,24 +335,21 @@ def liver_observe(t, y, p, out):
     mean equals the mean aortic-valve flow (the arterial volume returns to its start), and
     being smooth it is averaged exactly on the output grid, where the valve flow's sharp
     opening and closing cost about 0.1 % at 200 points: the cardiac output is read from it.
+    Self-contained, like :func:`liver_rhs`.
     """
-    out[O_P_LA], out[O_P_LV], out[O_P_RA], out[O_P_RV] = _chamber_pressures(t, y, p)
-    out[O_P_AR] = y[AR] * p[P_E_AR]
-    out[O_P_PV] = y[PV] * p[P_E_PV]
-    out[O_P_SV] = y[SV] * p[P_E_SV]
-    out[O_P_VC] = y[VC] * p[P_E_VC]
-    out[O_P_PA] = y[PA] * p[P_E_PA] + y[TH]
-    out[O_P_PVN] = y[PVN] * p[P_E_PVN] + y[TH]
-    out[O_Q_AV] = valve_flow(out[O_P_LV], out[O_P_AR], p[P_LOG_RMIN], p[P_LOG_RMAX],
-                             p[P_STEEPNESS])
-    out[O_Q_HA] = (out[O_P_AR] - out[O_P_PV]) * p[P_G_HA]
-    out[O_Q_DIG] = (out[O_P_AR] - out[O_P_PV]) * p[P_G_DIG]
-    out[O_Q_LIVER] = (out[O_P_PV] - out[O_P_VC]) * _liver_conductance(out[O_P_PV], p)
-    out[O_V_LA] = y[LA]
-    out[O_V_LV] = y[LV]
-    out[O_V_RA] = y[RA]
-    out[O_V_RV] = y[RV]
-    out[O_Q_ARTERIAL] = out[O_Q_HA] + out[O_Q_DIG] + (out[O_P_AR] - out[O_P_SV]) * p[P_G_REM]
+    e_la, e_lv, e_ra, e_rv = _elastances(t, p)
+    _observables(y, p, e_la, e_lv, e_ra, e_rv, out)
+
+
+@model_function
+def liver_observe_driven(t, y, p, out):
+    """:func:`liver_observe` with the elastances read from ``p[P_ELASTANCE:]``."""
+    _observables(y, p, p[P_ELASTANCE], p[P_ELASTANCE + 1], p[P_ELASTANCE + 2],
+                 p[P_ELASTANCE + 3], out)
+
+
+#: The chamber elastances, tabulated by the solver once per sample (see :class:`Drive`).
+DRIVE = Drive(liver_drive, P_ELASTANCE, 4)
 
 
 def resected_liver_resistance(
@@ -390,6 +474,9 @@ def build_parameters(
                  (P_G_VC, P_R_VC), (P_G_PA, P_R_PA), (P_G_PVN, P_R_PVN)):
         p[:, g] = 1.0 / p[:, r]
     p[:, P_G_SPLANCHNIC] = p[:, P_G_HA] + p[:, P_G_DIG]
+    p[:, P_VALVE:P_ELASTANCE] = valve_constants(
+        math.log10(valves["r_min"]), math.log10(valves["r_max"]), valves["steepness_per_mmhg"])
+    p[:, P_ELASTANCE:] = np.nan  # written by the solver before each call (DRIVE)
     set_liver_resistance(p, r_liver)
     return p
 
@@ -669,9 +756,10 @@ class LiverModel(Model):
             fixed = np.full(len(params), float(cal["intrathoracic_pressure_mmhg"]))
         y0 = initial_state(values, params, fixed)
         solution = solve_periodic(
-            liver_rhs, liver_observe, N_OBSERVED, y0, params, params[:, P_PERIOD],
-            self.solver_options, calibration_for(values, params, self.settings),
-            self.steps_per_cycle(params), state_floor(self.solver_options),
+            liver_rhs_driven, liver_observe_driven, N_OBSERVED, y0, params,
+            params[:, P_PERIOD], self.solver_options,
+            calibration_for(values, params, self.settings), self.steps_per_cycle(params),
+            state_floor(self.solver_options), DRIVE,
         )
         return solution, params
 
@@ -684,9 +772,10 @@ class LiverModel(Model):
             self.settings["resection"],
         ))
         solution = solve_periodic(
-            liver_rhs, liver_observe, N_OBSERVED, pre.state, params, params[:, P_PERIOD],
-            self.solver_options, steps_per_cycle=self.steps_per_cycle(params),
-            state_floor=state_floor(self.solver_options),
+            liver_rhs_driven, liver_observe_driven, N_OBSERVED, pre.state, params,
+            params[:, P_PERIOD], self.solver_options,
+            steps_per_cycle=self.steps_per_cycle(params),
+            state_floor=state_floor(self.solver_options), drive=DRIVE,
         )
         return solution, params
 
@@ -743,8 +832,11 @@ class LiverModel(Model):
         if good.size == 0:
             return
         sub = {k: v[good] for k, v in values.items()}
-        pre_sub = PeriodicSolution(pre.state[good], pre.observed[good], pre.cycles[good],
-                                   pre.converged[good], pre.finite[good])
+        if good.size == idx.size:
+            pre_sub = pre  # the usual case: no copy of the observables (about 30 kB a run)
+        else:
+            pre_sub = PeriodicSolution(pre.state[good], pre.observed[good], pre.cycles[good],
+                                       pre.converged[good], pre.finite[good])
         post, post_params = self.postoperative(sub, pre_sub, pre_params[good])
         post_values = cycle_values(post.observed, post_params)
         for j, i in enumerate(idx[good]):

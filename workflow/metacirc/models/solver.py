@@ -33,6 +33,13 @@ construction: every flow leaves one compartment and enters another) plus any oth
 (inertance flows, contractile lengths). :mod:`metacirc.models.cycle_outputs` turns the
 observables of the final cycle into means, extremes, stroke volumes and so on.
 
+A model whose right-hand side spends much of its time on quantities of time alone (the
+liver model's chamber elastances: cosines of the cardiac phase) may also pass a
+:class:`Drive`: a ``drive(t, p, out)`` function (:func:`drive_function`) that the solver
+evaluates once per sample at the half steps of one beat, and whose values it writes into
+given slots of the sample's copy of its parameter row before each call of ``rhs`` and
+``observe``. Without one, nothing changes.
+
 Why this method
 ---------------
 - Integrator: classical fixed-step RK4, ``steps_per_cycle`` steps per beat (per sample if
@@ -84,6 +91,7 @@ Why this method
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
@@ -97,6 +105,11 @@ MODEL_FUNCTION_SIGNATURE = types.void(
 
 _MODEL_FUNCTION_TYPE = types.FunctionType(MODEL_FUNCTION_SIGNATURE)
 
+#: Signature of a model's optional ``drive(t, p, out)``: time-only quantities of one sample.
+DRIVE_FUNCTION_SIGNATURE = types.void(types.float64, types.float64[::1], types.float64[::1])
+
+_DRIVE_FUNCTION_TYPE = types.FunctionType(DRIVE_FUNCTION_SIGNATURE)
+
 
 def model_function(function):
     """Compile ``function(t, y, p, out)`` for the solver (``numba.njit``, cached).
@@ -105,6 +118,40 @@ def model_function(function):
     solver's compiled kernel take them as arguments and still be cached on disk.
     """
     return numba.njit(MODEL_FUNCTION_SIGNATURE, cache=True)(function)
+
+
+def drive_function(function):
+    """Compile a model's ``drive(t, p, out)`` for the solver (``numba.njit``, cached).
+
+    ``out`` receives the model's time-only quantities at time ``t`` (s) for the parameter
+    row ``p`` (chamber elastances, for instance); see :class:`Drive`.
+    """
+    return numba.njit(DRIVE_FUNCTION_SIGNATURE, cache=True)(function)
+
+
+@numba.njit(DRIVE_FUNCTION_SIGNATURE, cache=True)
+def _no_drive(t, p, out):
+    """Placeholder drive of a model without one (never called)."""
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Time-only quantities of a model, tabulated once per sample instead of every step.
+
+    ``function(t, p, out)`` (:func:`drive_function`) fills ``out`` (``size`` values) at
+    time ``t`` (s) of the beat; it must be periodic in the beat (it is evaluated over the
+    first beat only, t in [0, T]). The solver evaluates it once per sample at the
+    2·steps_per_cycle + 1 half steps of a beat, and before each right-hand-side and
+    observation call writes the values for that call's time into ``p[offset : offset +
+    size]`` of the sample's own copy of its parameter row, where the model's functions
+    read them. For a model whose forcing costs trigonometry every step (the chambers'
+    activation), this removes it from the integration; the values at a time differ from
+    a direct evaluation only by the round-off of reducing the time to the beat's phase.
+    """
+
+    function: Callable[[float, np.ndarray, np.ndarray], None]
+    offset: int
+    size: int
 
 
 @dataclass(frozen=True)
@@ -240,31 +287,45 @@ class PeriodicSolution:
 
 
 @numba.njit(cache=True)
+def _set_drive(p, offset, table, j):
+    """Copy row ``j`` of the drive table into ``p[offset:]``."""
+    for k in range(table.shape[1]):
+        p[offset + k] = table[j, k]
+
+
+@numba.njit(cache=True)
 def _integrate_cycle(rhs, observe, y, p, t0, h, n_steps, obs_every, obs, lo, hi, k1, k2, k3, k4,
-                     tmp):
+                     tmp, table, offset):
     """RK4 over one beat from time ``t0`` in ``n_steps`` steps of ``h``; ``y`` in place.
 
     Observables go to ``obs[k]`` every ``obs_every`` steps (k = 0..n_steps/obs_every);
-    ``lo``/``hi`` receive each state's range over those sample points.
+    ``lo``/``hi`` receive each state's range over those sample points. ``table[j]`` holds
+    the model's drive at half step j of the beat (time j·h/2 after its start), written into
+    ``p[offset:]`` before each call of ``rhs`` and ``observe``; a table with no columns
+    (a model without a drive) writes nothing.
     """
     n = y.shape[0]
     for i in range(n):
         lo[i] = y[i]
         hi[i] = y[i]
+    _set_drive(p, offset, table, 0)
     observe(t0, y, p, obs[0])
     half = 0.5 * h
     sixth = h / 6.0
     for step in range(n_steps):
         t = t0 + step * h
+        _set_drive(p, offset, table, 2 * step)
         rhs(t, y, p, k1)
         for i in range(n):
             tmp[i] = y[i] + half * k1[i]
+        _set_drive(p, offset, table, 2 * step + 1)
         rhs(t + half, tmp, p, k2)
         for i in range(n):
             tmp[i] = y[i] + half * k2[i]
         rhs(t + half, tmp, p, k3)
         for i in range(n):
             tmp[i] = y[i] + h * k3[i]
+        _set_drive(p, offset, table, 2 * step + 2)
         rhs(t + h, tmp, p, k4)
         for i in range(n):
             y[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
@@ -374,7 +435,7 @@ def _anderson_step(res_mem, val_mem, add_mem, count, scale, out, added_out,
 @numba.njit(cache=True)
 def _solve_one(rhs, observe, y, p, period, n_steps, obs_every, max_cycles, tol, memory, warmup,
                floor, max_amplification, cal_channel, cal_target, cal_direction, cal_slope,
-               cal_tol, cal_max_step, obs, start_state, added):
+               cal_tol, cal_max_step, obs, start_state, added, drive, drive_offset, drive_size):
     """Periodic solve of one sample. ``y`` holds the initial state and is overwritten.
 
     ``floor`` (n,) is each state's smallest scale; the calibration has K = len(cal_channel)
@@ -382,9 +443,15 @@ def _solve_one(rhs, observe, y, p, period, n_steps, obs_every, max_cycles, tol, 
     ``cal_max_step`` (K,). Returns (cycles, converged, finite, residual, calibrated,
     start_time, last_change); the final cycle's observables are in ``obs``, its initial
     state in ``start_state`` and the accumulated calibration steps in ``added`` (K,).
+    With ``drive_size`` > 0 the model's ``drive`` is tabulated over one beat and written
+    into ``p[drive_offset:]`` before every model call (:class:`Drive`); ``p`` is then
+    modified.
     """
     n = y.shape[0]
     h = period / n_steps
+    table = np.empty((2 * n_steps + 1, drive_size) if drive_size > 0 else (0, 0))
+    for j in range(table.shape[0]):
+        drive(j * (0.5 * h), p, table[j])
     depth = max(memory, 1) + 1
     res_mem = np.empty((depth, n))
     val_mem = np.empty((depth, n))
@@ -420,7 +487,7 @@ def _solve_one(rhs, observe, y, p, period, n_steps, obs_every, max_cycles, tol, 
             start_state[i] = y[i]
         start_time = cycles * period
         _integrate_cycle(rhs, observe, y, p, start_time, h, n_steps, obs_every, obs, lo, hi,
-                         k1, k2, k3, k4, tmp)
+                         k1, k2, k3, k4, tmp, table, drive_offset)
         cycles += 1
         if not (_all_finite(y) and _all_finite(obs)):
             finite = False
@@ -534,6 +601,9 @@ _KERNEL_SIGNATURE = types.void(
     types.float64[:, ::1],  # out: accumulated calibration steps (B, K)
     types.float64[::1],  # out: start time of the final cycle
     types.float64[::1],  # out: last change
+    _DRIVE_FUNCTION_TYPE,  # drive (unused when its size is 0)
+    types.int64,  # drive offset in the parameter row
+    types.int64,  # drive size, 0: none
 )
 
 
@@ -542,7 +612,8 @@ def _solve_batch(rhs, observe, y0, params, period, n_steps, n_samples_grid, max_
                  window,
                  warmup, floor, max_amplification, cal_channel, cal_target, cal_direction,
                  cal_slope, cal_tol, cal_max_step, state, observed, cycles, converged, finite,
-                 residual, calibrated, added, start_time, last_change):
+                 residual, calibrated, added, start_time, last_change, drive, drive_offset,
+                 drive_size):
     n_samples = y0.shape[0]
     for b in numba.prange(n_samples):
         y = y0[b].copy()
@@ -551,7 +622,8 @@ def _solve_batch(rhs, observe, y0, params, period, n_steps, n_samples_grid, max_
                             n_steps[b] // n_samples_grid, max_cycles, tol,
                             window, warmup, floor, max_amplification, cal_channel,
                             cal_target[b], cal_direction[b], cal_slope[b], cal_tol,
-                            cal_max_step, observed[b], state[b], added[b])
+                            cal_max_step, observed[b], state[b], added[b], drive,
+                            drive_offset, drive_size)
         cycles[b] = result[0]
         converged[b] = result[1]
         finite[b] = result[2]
@@ -582,15 +654,16 @@ def steps_for_time_constant(
     return np.maximum(steps, options.steps_per_cycle)
 
 
-def _compile(function) -> None:
-    """Make sure a model function has the solver's signature compiled."""
+def _compile(function, signature=MODEL_FUNCTION_SIGNATURE,
+             decorator: str = "model_function") -> None:
+    """Make sure a model function has the solver's ``signature`` compiled."""
     if not isinstance(function, numba.core.registry.CPUDispatcher):
         raise TypeError(
             f"solve_periodic: {function!r} is not a numba function; decorate it with "
-            "metacirc.models.solver.model_function"
+            f"metacirc.models.solver.{decorator}"
         )
-    if tuple(MODEL_FUNCTION_SIGNATURE.args) not in [tuple(s) for s in function.signatures]:
-        function.compile(MODEL_FUNCTION_SIGNATURE)
+    if tuple(signature.args) not in [tuple(s) for s in function.signatures]:
+        function.compile(signature)
 
 
 def solve_periodic(
@@ -604,6 +677,7 @@ def solve_periodic(
     calibration: MeanCalibration | None = None,
     steps_per_cycle: np.ndarray | None = None,
     state_floor: np.ndarray | None = None,
+    drive: Drive | None = None,
 ) -> PeriodicSolution:
     """Integrate every sample to its periodic steady state; see the module docstring.
 
@@ -616,7 +690,9 @@ def solve_periodic(
     stiffer than the rest (see :func:`steps_for_time_constant`); default
     ``options.steps_per_cycle`` for all; ``state_floor``: optional (n_states,) smallest scale
     of each state in the convergence test, in the state's unit, for a state that may sit
-    near zero without a swing (a constant pressure); default ``options.state_floor``.
+    near zero without a swing (a constant pressure); default ``options.state_floor``;
+    ``drive``: optional time-only quantities tabulated once per sample and written into
+    each sample's copy of its parameter row (:class:`Drive`).
     Never raises for a sample: a failing one is reported in ``converged``/``finite``.
     """
     y0 = np.ascontiguousarray(y0, dtype=np.float64)
@@ -639,6 +715,17 @@ def solve_periodic(
         raise ValueError(f"solve_periodic: n_observed must be >= 1, got {n_observed}")
     _compile(rhs)
     _compile(observe)
+    drive_function_, drive_offset, drive_size = _no_drive, 0, 0
+    if drive is not None:
+        drive_offset, drive_size = int(drive.offset), int(drive.size)
+        if drive_size < 1 or drive_offset < 0 or drive_offset + drive_size > params.shape[1]:
+            raise ValueError(
+                f"solve_periodic: the drive's slots [{drive_offset}, "
+                f"{drive_offset + drive_size}) must be a non-empty part of the "
+                f"{params.shape[1]} parameters"
+            )
+        _compile(drive.function, DRIVE_FUNCTION_SIGNATURE, "drive_function")
+        drive_function_ = drive.function
     s = options.samples_per_cycle
     if calibration is None:
         channel = np.zeros(0, dtype=np.int64)
@@ -680,7 +767,8 @@ def solve_periodic(
                      options.acceleration_window, options.warmup_cycles, floor,
                      options.max_amplification, channel, target, direction, slope, cal_tol,
                      max_step, state, observed, cycles, converged, finite, residual,
-                     calibrated, added, start_time, last_change)
+                     calibrated, added, start_time, last_change, drive_function_, drive_offset,
+                     drive_size)
     added_volume = np.zeros(n_samples)
     if channel.size:
         volumes = (np.ones(n_states, dtype=bool) if calibration.volume_states is None

@@ -75,3 +75,21 @@ def tube_loss(diameter_cm: float, loss_coefficient: float) -> float:
     """Convective loss K (mmHg·s²/mL²) of a tube: K = k·ρ/(2A²), A = πd²/4, CGS / 1333.22."""
     area = math.pi * diameter_cm**2 / 4.0
     return loss_coefficient * BLOOD_DENSITY_G_CM3 / (2.0 * area**2) / MMHG_IN_DYN_CM2
+
+
+@numba.njit(cache=True, inline="always")
+def distensible_conductance(
+    p_mmhg: float, conductance_ref: float, p_ref_mmhg: float, volume_ref_ml: float,
+    compliance: float,
+) -> float:
+    """Conductance (mL/s/mmHg) of the distensible tube of :func:`distensible_resistance`.
+
+    G = G_ref·(V/V_ref)², V = V_ref + C·(P − P_ref) kept at or above 1 % of V_ref:
+    the reciprocal of :func:`distensible_resistance` (equal to round-off), without a
+    division or a branch, so that a right-hand side can use it on every step. With
+    ``compliance`` 0 it is exactly ``conductance_ref``.
+    """
+    volume = volume_ref_ml + compliance * (p_mmhg - p_ref_mmhg)
+    floor = 0.01 * volume_ref_ml
+    ratio = (volume if volume > floor else floor) / volume_ref_ml
+    return conductance_ref * ratio * ratio
