@@ -69,6 +69,19 @@ def test_an_intervention_outside_its_bounds_names_the_input_value_and_bounds(def
     assert "study entry pah" in problem
 
 
+def test_reference_problems_are_a_number_up_to_the_samples_or_all(default_study):
+    assert uq_problems(study(default_study, uq={"reference_problems": "all"})) == []
+    assert uq_problems(study(default_study, uq={"samples": 64, "reference_problems": 64})) == []
+    problem = only(uq_problems(study(default_study, uq={"samples": 32})),
+                   "uq.reference_problems")
+    assert "64 is more than the 32 inverse problems (uq.samples)" in problem
+    assert "allowed: a number from 0 to 32, or all" in problem
+    for value, message in (("every", "does not match '\\^all\\$'"), (-1, "minimum of 0"),
+                           (2.5, "not of type")):
+        with pytest.raises(ConfigError, match=f"uq.reference_problems: .*{message}"):
+            study(default_study, uq={"reference_problems": value})
+
+
 def test_fixed_inputs_out_of_bounds_are_named_not_indexed(default_study):
     config = study(default_study, uq={"fixed_inputs": {"shunt_diameter": 4.0,
                                                        "shunt_loss_coefficient": 3.5}})

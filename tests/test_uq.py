@@ -110,3 +110,45 @@ def test_the_uq_job_checks_held_inputs_against_the_networks_it_loaded(repo):
     with pytest.raises(ValueError, match=r"uq\.intervention\.heart_rate: not an input of the "
                                          r"post-intervention NN"):
         check_uq_settings({**uq, "intervention": {"heart_rate": 80.0}}, pre, post)
+
+
+def test_the_0d_reference_matches_scipy_per_problem_with_fewer_runs():
+    """The batched 0D reference against the former per-problem scipy least_squares (the
+    oracle, tests/scipy_uq_reference.py) on two of the default study's inverse problems.
+
+    The eight measurements pin the vascular resistances; the chambers' inputs (the RV's
+    activation onset above all) are sloppy, and there scipy's own answer moves by up to
+    0.6 of the range when its start moves by 0.01: those are compared by their cost only.
+    """
+    from metacirc.applications.uq import reference_count, reference_least_squares
+    from metacirc.config import validate_config
+    from metacirc.models import load_model
+    from scipy_uq_reference import scipy_reference
+
+    uq = validate_config({})["uq"]
+    model = load_model("pah", variant="pre")
+    names = [p.name for p in model.sampled_inputs]
+    lower = np.array([p.low for p in model.sampled_inputs])
+    upper = np.array([p.high for p in model.sampled_inputs])
+    estimated = [n for n in names if n not in uq["fixed_inputs"]]
+    targets = measurement_samples({k: v["value"] for k, v in uq["measurements"].items()},
+                                  {k: v["relative_error"] for k, v in uq["measurements"].items()},
+                                  n=64, seed=1).iloc[:2]
+    # the measured outputs' standard deviations over the prior box (mmHg, mL)
+    scale = np.array([13.0, 14.9, 17.7, 15.2, 17.2, 20.8, 9.2, 9.2])
+    arguments = (model, targets, names, lower, upper, estimated, uq["fixed_inputs"], scale)
+    reference = reference_least_squares(*arguments)
+    oracle, _ = scipy_reference(*arguments)
+    table = reference.estimates
+    assert list(table.columns) == [*estimated, "cost", "evaluations", "jacobians", "status",
+                                   "runs"]
+    assert table["status"].isin([1, 2, 3]).all() and (table["evaluations"] <= 30).all()
+    assert (table["cost"] <= oracle["cost"] + np.maximum(2e-3, 0.05 * oracle["cost"])).all()
+    width = upper - lower
+    for name in ("pulmonary_vascular_resistance", "systemic_vascular_resistance"):
+        k = names.index(name)
+        assert (np.abs(table[name] - oracle[name]) / width[k]).max() < 0.05, name
+    assert reference.runs_per_problem < 0.7 * oracle["runs"].mean()
+    assert reference.calls < oracle["evaluations"].sum()
+    assert reference_count({"reference_problems": "all"}, 2048) == 2048
+    assert reference_count({"reference_problems": 64}, 32) == 32

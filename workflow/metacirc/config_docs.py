@@ -12,9 +12,9 @@ catalog (``workflow/metacirc/models/catalog.py``) or a file of ``config/models/`
 
 The renderer handles what JSON schemas of studies use: nested objects, ``$ref`` into
 ``$defs`` (local keys such as ``default`` or ``description`` win over the referenced ones),
-enums, type lists, arrays and their items, ``additionalProperties`` maps (a row for the map,
-then rows for its values under ``<name>``), ``propertyNames`` enums, numeric bounds and
-defaults.
+enums, type lists, string patterns, arrays and their items, ``additionalProperties`` maps
+(a row for the map, then rows for its values under ``<name>``), ``propertyNames`` enums,
+numeric bounds and defaults.
 """
 
 from __future__ import annotations
@@ -134,6 +134,8 @@ def _allowed(node: dict[str, Any], schema: dict[str, Any]) -> str:
     if "enum" in node:
         parts.append("one of " + ", ".join(_code(v) for v in node["enum"]))
     parts += _bounds(node)
+    if "pattern" in node:
+        parts.append(f"a string matching {_inline(node['pattern'])}")
     if "minItems" in node or "maxItems" in node:
         low, high = node.get("minItems"), node.get("maxItems")
         if low is not None and low == high:

@@ -173,6 +173,13 @@ def uq_problems(config: dict[str, Any]) -> list[str]:
     pre_problems, pre = _uq_entry_problems(config, "pre_model")
     post_problems, post = _uq_entry_problems(config, "post_model")
     problems = pre_problems + post_problems
+    wanted = uq["reference_problems"]
+    if wanted != "all" and int(wanted) > uq["samples"]:
+        problems.append(
+            f"config field uq.reference_problems: {wanted} is more than the {uq['samples']} "
+            f"inverse problems (uq.samples); allowed: a number from 0 to {uq['samples']}, "
+            f"or all"
+        )
     if pre is not None:
         outputs = [o.name for o in pre.scalar_outputs]
         problems += [

@@ -515,18 +515,23 @@ properties:
           Inputs set for the forward UQ (the shunt; D = 1.0 cm, k = 3.0): sampled inputs of
           the post-intervention entry, each value inside its bounds.
       reference_problems:
-        type: integer
+        type: [integer, string]
         minimum: 0
+        pattern: "^all$"
         default: 64
-        description: Inverse problems also solved directly on the 0D model (scipy least_squares), to check the NN's.
+        description: >
+          Inverse problems (the first of the measurement samples) also solved directly on
+          the 0D model, all together by batched bounded least squares, to check the NN's:
+          a number from 0 to uq.samples, or all (the default study's 2048: 43 0D runs per
+          problem, 20-26 minutes with uq.threads 2 on two cores shared with other jobs).
       threads:
         type: integer
         minimum: 1
         maximum: 256
         default: 1
         description: >
-          Threads of the patient UQ job. One by default: the job then runs beside the
-          study's one-thread fits (with two it used 1.5 cores on average and waited for
+          Threads of the patient UQ job (TensorFlow's, BLAS's and the 0D runs' numba
+          threads). One by default: the job then runs beside the study's one-thread fits (with two it used 1.5 cores on average and waited for
           both to be free).
   morris:
     type: object

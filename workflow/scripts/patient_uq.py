@@ -6,10 +6,11 @@ from metacirc.rule_logging import log_to
 
 log = log_to(snakemake.log[0])  # first: libraries log to it from their import on
 
+import numba
 import pandas as pd
 from metacirc.analysis.uq import two_sample_distance
 from metacirc.applications.saved import load_largest
-from metacirc.applications.uq import patient_uq, reference_least_squares
+from metacirc.applications.uq import patient_uq, reference_count, reference_least_squares
 from metacirc.config import build_model, settings_from_dict
 from metacirc.io import read_table, write_json, write_latex, write_table
 from metacirc.plots.uq import plot_prediction_histograms, plot_running_moments
@@ -17,6 +18,7 @@ from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 
 limit_threads(snakemake.threads)
+numba.set_num_threads(min(snakemake.threads, numba.config.NUMBA_NUM_THREADS))  # the 0D runs
 configure_tensorflow(snakemake.threads)
 uq = snakemake.params.uq
 pre_model = build_model(settings_from_dict(snakemake.params.pre))
@@ -40,23 +42,26 @@ write_latex(result.summary, out.summary_tex, float_format="%.3g",
             caption="Two-step UQ of the PAH patient: estimated inputs and predicted outputs")
 write_table(result.comparison, out.comparison)
 log.info("patient change with the shunt:\n%s", result.comparison.to_string())
-n_reference = min(uq["reference_problems"], len(result.measurements))
+n_reference = reference_count(uq, len(result.measurements))
 measured = list(uq["measurements"])
 if n_reference:
     fixed = {**uq["fixed_inputs"]}
-    reference, seconds = reference_least_squares(
+    reference = reference_least_squares(
         pre_model, result.measurements.iloc[:n_reference], pre_nn.input_names, pre_nn.lower,
         pre_nn.upper, result.estimated_inputs, fixed,
         pre_train[measured].to_numpy().std(axis=0),
     )
+    estimates = reference.estimates
     distance = two_sample_distance(result.estimates[result.estimated_inputs].iloc[:n_reference],
-                                   reference[result.estimated_inputs])
-    log.info("0D least squares: %.2f s per problem, so %.0f s for all %d; distance to the NN:\n%s",
-             seconds, seconds * len(result.measurements), len(result.measurements),
-             distance.to_string())
-    write_table(reference.assign(seconds_per_problem=seconds), out.reference)
-    timing_reference = {"seconds_per_problem": seconds, "problems": n_reference,
-                        "runs_per_problem": float(reference["runs"].mean())}
+                                   estimates[result.estimated_inputs])
+    log.info("0D least squares: %.2f s and %.0f runs per problem, %d problems; distance to "
+             "the NN:\n%s", reference.seconds_per_problem, reference.runs_per_problem,
+             n_reference, distance.to_string())
+    write_table(estimates.assign(seconds_per_problem=reference.seconds_per_problem),
+                out.reference)
+    timing_reference = {"seconds_per_problem": reference.seconds_per_problem,
+                        "problems": n_reference, "runs_per_problem": reference.runs_per_problem,
+                        "calls": reference.calls}
     write_table(distance, out.distance)
 else:
     write_table(pd.DataFrame(columns=result.estimated_inputs), out.reference)

@@ -106,7 +106,8 @@ def zero_d_costs(
     paper = PAPER_ZERO_D.get(model, {})
     if inverse_reference:
         inverse_seconds = inverse_reference["seconds_per_problem"]
-        inverse_how = f"measured on {inverse_reference['problems']} problems (least squares)"
+        inverse_how = (f"measured on {inverse_reference['problems']} problems (batched least "
+                       f"squares, per problem)")
         runs_per_problem = inverse_reference["runs_per_problem"]
     else:
         runs_per_problem = 30 * (estimated_inputs + 1)  # 30 evaluations of a batched Jacobian
@@ -124,7 +125,9 @@ def zero_d_costs(
         ("inverse problem", inverse_seconds, inverse_how),
         ("uncertainty quantification", uq_seconds, uq_how),
         ("UQ of the inverse problem", samples * inverse_seconds,
-         f"extrapolated: {samples} inverse problems"),
+         f"measured: all {samples} inverse problems"
+         if inverse_reference and inverse_reference["problems"] == samples
+         else f"extrapolated: {samples} inverse problems"),
     ]
     if test_runs:
         rows.append(("assessment (independent test set)", test_seconds,

@@ -11,10 +11,11 @@
    0D model itself; the 0D pre-intervention run at the same parameters gives the patient's
    predicted change.
 
-A reference for the method itself: a subset of the inverse problems is also solved directly
-on the 0D model by bounded least squares (scipy ``least_squares``, its Jacobian by forward
-differences evaluated as one batch of runs on the batched solver), from the middle of the
-box, and its parameter distribution is compared with the NN's.
+A reference for the method itself: a subset of the inverse problems (``uq.reference_problems``,
+or all of them) is also solved directly on the 0D model by bounded least squares from the
+middle of the box, all problems together (every iteration's trial points and difference
+Jacobians one batch of runs each on the batched solver), and its parameter distribution is
+compared with the NN's.
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import least_squares
 
+from metacirc.analysis.batched_least_squares import batched_least_squares
 from metacirc.analysis.inverse import InverseResult, solve_inverse
 from metacirc.analysis.uq import measurement_samples, running_moments, summary
 from metacirc.models.base import OK, Model
@@ -196,6 +197,40 @@ def patient_change(pre: pd.DataFrame, post_0d: pd.DataFrame, post_nn: pd.DataFra
     return pd.DataFrame(rows)
 
 
+#: Stopping tolerances of the 0D reference (relative cost reduction of an accepted step;
+#: step length in range-scaled inputs). Near the patient's estimates the PA diastolic
+#: pressure (a minimum over the beat's output grid) jitters by about 2e-4 of its standard
+#: deviation between neighbouring inputs, which moves the cost by 1e-4 to 1e-3 of itself:
+#: a smaller reduction is not progress.
+REFERENCE_TOLERANCE = 1e-3
+#: Runs of one call of the 0D model at most (a reference of all 2048 problems asks for
+#: 2048 x 8 difference runs at once).
+REFERENCE_CHUNK = 4096
+
+
+@dataclass
+class ZeroDReference:
+    """The 0D reference of the inverse problems: ``estimates`` (one row per problem: the
+    estimated inputs in their units, ``cost`` = ½ ‖scaled residuals‖², ``evaluations``,
+    ``jacobians``, ``status`` as :mod:`metacirc.analysis.batched_least_squares` counts
+    them, ``runs`` the 0D runs the problem asked for); ``seconds_per_problem`` (wall);
+    ``runs_per_problem`` the 0D runs simulated per problem (a point several problems
+    share, such as the start, once); ``calls`` batched calls of the model."""
+
+    estimates: pd.DataFrame
+    seconds_per_problem: float
+    runs_per_problem: float
+    calls: int
+
+
+def reference_count(uq: dict[str, Any], problems: int) -> int:
+    """How many of the ``problems`` inverse problems the 0D reference solves: all for
+    ``uq.reference_problems: all``, else that number (the study checks keep it at most
+    ``uq.samples``)."""
+    wanted = uq["reference_problems"]
+    return problems if wanted == "all" else min(int(wanted), problems)
+
+
 def reference_least_squares(
     pre_model: Model,
     targets: pd.DataFrame,
@@ -206,57 +241,52 @@ def reference_least_squares(
     fixed: dict[str, float],
     scale: np.ndarray,
     max_evaluations: int = 30,
-) -> tuple[pd.DataFrame, float]:
-    """Solve each row of ``targets`` (the measured outputs) on the 0D model itself.
+    tolerance: float = REFERENCE_TOLERANCE,
+) -> ZeroDReference:
+    """Solve every row of ``targets`` (the measured outputs, their units) on the 0D model
+    itself, all rows together.
 
-    Bounded trust-region least squares from the middle of the box; the Jacobian by forward
-    differences (step 1e-3 of each range), its runs simulated as one batch. Returns the
-    estimates (with ``status``, ``cost``, ``evaluations``) and the seconds per problem.
+    ``names``, ``lower``, ``upper``: the pre-intervention inputs and bounds (their units);
+    ``estimated`` are solved for, ``fixed`` hold their values; ``scale`` (one per target
+    column, its units) divides the residuals. Bounded least squares
+    (:func:`metacirc.analysis.batched_least_squares.batched_least_squares`) from the middle
+    of the box: every iteration simulates the trial points of all unfinished problems, and
+    then the difference Jacobians they need (step 1e-3 of each range), as one batch each;
+    at most ``max_evaluations`` residual evaluations per problem, ``tolerance`` on the
+    relative cost reduction and the step. A failed run is far from every measurement: its
+    step is rejected.
     """
     index = [names.index(n) for n in estimated]
-    width = upper[index] - lower[index]
     measured = list(targets.columns)
+    calls = 0
 
-    def inputs_of(rows: np.ndarray) -> pd.DataFrame:
-        table = pd.DataFrame(np.tile([fixed.get(n, np.nan) for n in names], (len(rows), 1)),
-                             columns=names)
-        table[estimated] = rows
-        return table[[n for n in names if n in estimated or n in fixed]]
+    def forward(points: np.ndarray) -> np.ndarray:
+        nonlocal calls
+        calls += 1
+        outputs = np.empty((len(points), len(measured)))
+        for first in range(0, len(points), REFERENCE_CHUNK):
+            rows = points[first:first + REFERENCE_CHUNK]
+            simulated = pre_model.simulate(pd.DataFrame(rows, columns=estimated).assign(**fixed))
+            values = simulated[measured].to_numpy(dtype=float, copy=True)
+            values[(simulated["status"] != OK).to_numpy()] = np.nan
+            outputs[first:first + len(rows)] = values
+        log.info("0D reference: call %d, %d runs, %.0f s so far", calls, len(points),
+                 time.perf_counter() - start)
+        return outputs
 
-    def residuals(rows: np.ndarray, target: np.ndarray) -> np.ndarray:
-        simulated = pre_model.simulate(inputs_of(rows))
-        values = simulated[measured].to_numpy(copy=True)
-        failed = (simulated["status"] != OK).to_numpy()
-        values[failed] = target * 10.0  # a failed run is far from every measurement
-        return (values - target) / scale
-
-    results = []
     start = time.perf_counter()
-    for _, row in targets.iterrows():
-        target = row.to_numpy(dtype=float)
-        step = 1e-3 * width
-        cache: dict[bytes, np.ndarray] = {}
-
-        def fun(x: np.ndarray, target=target, cache=cache) -> np.ndarray:
-            key = x.tobytes()
-            if key not in cache:
-                cache[key] = residuals(x[None, :], target)[0]
-            return cache[key]
-
-        def jac(x: np.ndarray, target=target, step=step) -> np.ndarray:
-            # forward differences, backward where a forward step would leave the box
-            signed = np.where(x + step <= upper[index], step, -step)
-            batch = np.vstack([x[None, :], x[None, :] + np.diag(signed)])
-            values = residuals(batch, target)
-            return ((values[1:] - values[0]) / signed[:, None]).T
-
-        solution = least_squares(
-            fun, 0.5 * (lower[index] + upper[index]), jac=jac,
-            bounds=(lower[index], upper[index]), x_scale=width, max_nfev=max_evaluations,
-        )  # fmt: skip
-        results.append({**dict(zip(estimated, solution.x, strict=True)),
-                        "cost": float(solution.cost), "evaluations": int(solution.nfev),
-                        "jacobians": int(solution.njev or 0), "status": int(solution.status),
-                        "runs": int(solution.nfev) + int(solution.njev or 0) * (len(index) + 1)})
-    seconds = (time.perf_counter() - start) / max(1, len(targets))
-    return pd.DataFrame(results), seconds
+    solution = batched_least_squares(
+        forward, targets.to_numpy(dtype=float), np.asarray(lower)[index],
+        np.asarray(upper)[index], scale=np.asarray(scale, dtype=float),
+        max_evaluations=max_evaluations, ftol=tolerance, xtol=tolerance,
+    )  # fmt: skip
+    seconds = time.perf_counter() - start
+    problems = max(1, len(targets))
+    estimates = pd.DataFrame(solution.x, columns=estimated).assign(
+        cost=solution.cost, evaluations=solution.evaluations, jacobians=solution.jacobians,
+        status=solution.status, runs=solution.runs)
+    log.info("0D reference: %d problems in %.1f s, %d runs in %d calls (%.1f per problem)",
+             len(targets), seconds, solution.simulated, solution.calls,
+             solution.simulated / problems)
+    return ZeroDReference(estimates, seconds / problems, solution.simulated / problems,
+                          solution.calls)
