@@ -22,7 +22,7 @@ right-hand side called from Python by ``scipy.integrate.solve_ivp``:
 - same beats: LSODA at rtol = atol = 1e-6 for as many beats as the batched solver needed
   (the integrator's cost for the same work; without the solver's extrapolation a plain
   iteration needs several times more beats);
-- reference: :func:`metacirc.models.pah.reference_solution` (LSODA, rtol 1e-8, beat by
+- reference: ``pah_reference_solution`` of tests/oracles.py (LSODA, rtol 1e-8, beat by
   beat to a 1e-7 periodic state), the reference of the accuracy tests.
 
 Run as ``python benchmarks/bench_pah.py [--base-samples 64] [--baseline 4] [--repeats 2]``. The load
@@ -44,8 +44,10 @@ import pandas as pd
 from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
 from metacirc.models import load_model, pah
 from metacirc.sampling import design_size, saltelli_design
+from oracles import pah_reference_solution
 from record import record
 from workload import time_batched, timed_simulate
 
@@ -81,7 +83,7 @@ def scipy_same_beats_s(params: np.ndarray, y0: np.ndarray, beats: np.ndarray) ->
 def scipy_reference_s(params: np.ndarray, y0: np.ndarray) -> tuple[float, float]:
     """Seconds per run and mean beats of the periodic reference solution."""
     start = time.perf_counter()
-    beats = [pah.reference_solution(p, y)[1] for p, y in zip(params, y0, strict=True)]
+    beats = [pah_reference_solution(p, y)[1] for p, y in zip(params, y0, strict=True)]
     return (time.perf_counter() - start) / len(params), float(np.mean(beats))
 
 

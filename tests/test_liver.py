@@ -120,6 +120,16 @@ def assert_outputs_close(ours, ref, label):
         )
 
 
+def test_the_parameter_row_is_laid_out_by_name():
+    """Every slot of the row has one name; the P_* constants are the named slots."""
+    assert len(liver.ROW) == len(liver.PARAMETER_ROW) == liver.N_PARAMS
+    assert liver.PARAMETER_ROW[liver.P_R_LIVER] == "r_liver"
+    assert liver.PARAMETER_ROW[liver.P_LV + liver.CH_V0] == "lv_v0_ml"
+    assert liver.PARAMETER_ROW[liver.P_ELASTANCE:] == tuple(
+        f"{chamber}_elastance_now" for chamber in liver.CHAMBERS)
+    assert liver.DRIVE.offset + liver.DRIVE.size == liver.N_PARAMS
+
+
 @pytest.mark.slow
 def test_outputs_agree_with_a_tight_radau_reference(model):
     values = random_valid_inputs(model, 30, seed=2024)

@@ -97,7 +97,7 @@ def test_failed_samples_carry_no_outputs(model):
 
 
 def test_numba_cache_is_keyed_on_the_model_sources(tmp_path):
-    from metacirc.models import NUMBA_CACHE_DIR, source_digest
+    from metacirc.models.jit import NUMBA_CACHE_DIR, source_digest
     from numba.core import config
 
     assert config.CACHE_DIR == NUMBA_CACHE_DIR

@@ -243,10 +243,19 @@ def test_the_study_check_compiles_no_model(repo):
         "from metacirc.config import check_models, validate_config\n"
         "check_models(validate_config(yaml.safe_load(open('config/config.yaml'))))\n"
         "heavy = [m for m in sys.modules if m.startswith('metacirc.models.') and m.split('.')[2]"
-        " in ('liver', 'pah', 'perfusion', 'solver', 'transport', 'components')]\n"
+        " in ('liver', 'pah', 'perfusion', 'solver', 'transport', 'components', 'jit')]\n"
         "assert not heavy, heavy\n"
+        "assert 'numba' not in sys.modules\n"
     )
     subprocess.run([sys.executable, "-c", script], cwd=repo, check=True, timeout=120)
+
+
+@pytest.mark.parametrize("module", ["metacirc.models", "metacirc.models.catalog",
+                                    "metacirc.models.options", "metacirc.models.user.spec"])
+def test_the_light_modules_load_no_numba(module):
+    """numba is set up in metacirc.models.jit, which only the compiled modules import."""
+    script = f"import sys, {module}\nassert 'numba' not in sys.modules, '{module}'\n"
+    subprocess.run([sys.executable, "-c", script], check=True, timeout=120)
 
 
 # --------------------------------------------------------------------- one batching knob

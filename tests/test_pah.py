@@ -11,6 +11,7 @@ from metacirc.models import load_model, pah
 from metacirc.models.base import NOT_CONVERGED, OK, STATUSES, TOO_STIFF
 from metacirc.models.components import fibre
 from metacirc.models.solver import PeriodicOptions, solve_periodic
+from oracles import pah_reference_solution
 from scipy.optimize import least_squares
 from scipy.stats import qmc
 
@@ -189,7 +190,7 @@ def test_agrees_with_scipy_lsoda(variant):
     solution = model.solve(full_values(model, table))
     ours = pah.cycle_outputs(solution.observed)
     for i in range(len(table)):
-        observed, _ = pah.reference_solution(solution.params[i], solution.y0[i])
+        observed, _ = pah_reference_solution(solution.params[i], solution.y0[i])
         reference = pah.cycle_outputs(observed[None])
         for name in pah.OUTPUT_NAMES:
             ref = reference[name][0]

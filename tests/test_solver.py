@@ -36,8 +36,6 @@ from metacirc.models.components.vessels import (
     distensible_resistance,
     quadratic_resistance_flow,
     resistance_flow,
-    tube_loss,
-    tube_resistance,
 )
 from metacirc.models.solver import (
     Drive,
@@ -293,10 +291,6 @@ def test_components():
         assert distensible_conductance(pressure, 1.0 / 0.3, 12.0, 50.0, 4.0) == pytest.approx(
             1.0 / distensible_resistance(pressure, 0.3, 12.0, 50.0, 4.0), rel=1e-14)
     assert distensible_conductance(30.0, 2.5, 12.0, 1.0, 0.0) == 2.5
-    # Poiseuille and loss in mmHg units: a 1 cm, 10 cm tube.
-    assert tube_resistance(1.0, 10.0, 0.035) == pytest.approx(
-        8 * 0.035 * 10.0 / (math.pi * 0.5**4) / 1333.22)
-    assert tube_loss(1.0, 1.0) == pytest.approx(1.06 / (2 * (math.pi / 4) ** 2) / 1333.22)
     # Valve: open forward with r_min, closed backward with r_max.
     lo, hi = math.log10(VALVE_R_MIN), math.log10(VALVE_R_MAX)
     assert valve_flow(10.0, 0.0, lo, hi, 200.0) == pytest.approx(10.0 / VALVE_R_MIN, rel=3e-3)

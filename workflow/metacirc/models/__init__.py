@@ -6,12 +6,8 @@ own models (entries with ``simulator:``) are built by :mod:`metacirc.models.user
 
 from __future__ import annotations
 
-import hashlib
-import os
 from pathlib import Path
 from typing import Any
-
-from numba.core import config as numba_config
 
 from metacirc.models.base import Model
 from metacirc.models.catalog import (
@@ -24,34 +20,6 @@ from metacirc.models.catalog import (
 from metacirc.models.options import settle_space_options
 from metacirc.parameters import load_parameter_space
 
-
-def source_digest(folder: Path) -> str:
-    """A short hash of every ``.py`` file below ``folder`` (names and contents)."""
-    digest = hashlib.sha256()
-    for path in sorted(folder.rglob("*.py")):
-        digest.update(path.relative_to(folder).as_posix().encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
-
-
-def _source_keyed_numba_cache() -> str | None:
-    """Point numba's on-disk cache at a folder named by the digest of the model sources.
-
-    numba invalidates a cached function only when its own file changes, not when a
-    component it calls (in another file) does; keying the whole cache on all model sources
-    means an edited component can never run stale compiled code. A ``NUMBA_CACHE_DIR`` set
-    by the user wins. Returns the folder used.
-    """
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return numba_config.CACHE_DIR
-    cache_home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    digest = source_digest(Path(__file__).resolve().parent)
-    numba_config.CACHE_DIR = str(cache_home / "metacirc" / "numba" / digest)
-    return numba_config.CACHE_DIR
-
-
-#: Where numba keeps this version's compiled models (set before any model module loads).
-NUMBA_CACHE_DIR = _source_keyed_numba_cache()
 
 def load_model(
     name: str,

@@ -91,7 +91,6 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
-import numba
 import numpy as np
 
 from metacirc.models import cycle_outputs as co
@@ -114,6 +113,7 @@ from metacirc.models.components.valves import (
     valve_flow_from_constants,
 )
 from metacirc.models.components.vessels import distensible_conductance
+from metacirc.models.jit import numba
 from metacirc.models.options import settle_options
 from metacirc.models.solver import (
     Drive,
@@ -141,24 +141,67 @@ STATE_NAMES = (
 EXTRATHORACIC = (AR, PV, SV, VC)
 CHAMBERS = ("la", "lv", "ra", "rv")
 
-# Parameter row: period, then per chamber (LA, LV, RA, RV) E_A, E_B, onset, T_C, T_R, V0,
-# then compliances, resistances, valve settings, liver distensibility.
-P_PERIOD = 0
-P_CHAMBER = 1  # + 6·k for chamber k: E_A, E_B, onset s, T_C s, T_R s, V0 mL
-P_C_AR, P_C_PV, P_C_SV, P_C_VC, P_C_PA, P_C_PVN = range(25, 31)
-P_R_HA, P_R_DIG, P_R_LIVER, P_R_REM, P_R_VEN, P_R_VC, P_R_PA, P_R_PVN = range(31, 39)
-P_LOG_RMIN, P_LOG_RMAX, P_STEEPNESS = range(39, 42)
-P_DISTENSIBILITY, P_PORTAL_REF = range(42, 44)
-# Derived for speed (set by build_parameters / set_liver_resistance): elastances 1/C of the
-# vessels (mmHg/mL) and conductances 1/R (mL/s/mmHg).
-P_E_AR, P_E_PV, P_E_SV, P_E_VC, P_E_PA, P_E_PVN = range(44, 50)
-P_G_HA, P_G_DIG, P_G_SPLANCHNIC, P_G_LIVER, P_G_REM, P_G_VEN, P_G_VC, P_G_PA, P_G_PVN = range(
-    50, 59)
-# The valves' constants (components.valves.valve_constants), then the drive's slots: the
-# four chamber elastances (mmHg/mL) at the time of the current call, written by the solver.
-P_VALVE = 59
-P_ELASTANCE = P_VALVE + VALVE_N_CONSTANTS
-N_PARAMS = P_ELASTANCE + 4
+# Parameter row of a sample, laid out by name: PARAMETER_ROW lists its slots in order, ROW
+# maps a name to its index, and the P_* constants are ROW's entries (module-level ints, which
+# numba compiles in as constants). After the period and the four chambers' blocks come the
+# compliances, resistances, valve settings and liver distensibility; then, derived for speed
+# (set by build_parameters / set_liver_resistance), the vessels' elastances 1/C (mmHg/mL)
+# and conductances 1/R (mL/s/mmHg), the valves' constants (components.valves.
+# valve_constants) and the drive's slots: the four chamber elastances (mmHg/mL) at the time
+# of the current call, written by the solver.
+
+#: A chamber's block: elastances E_A, E_B (mmHg/mL), onset, T_C, T_R (s), V0 (mL).
+CHAMBER_SLOTS = ("active_elastance", "passive_elastance", "onset_s", "contraction_s",
+                 "relaxation_s", "v0_ml")
+#: Compliant vessels: compliances ``c_*`` (mL/mmHg) and elastances ``e_*`` (mmHg/mL).
+COMPLIANT_VESSELS = ("ar", "pv", "sv", "vc", "pa", "pvn")
+#: Resistances ``r_*`` (mmHg·s/mL) of the row.
+RESISTIVE_VESSELS = ("ha", "dig", "liver", "rem", "ven", "vc", "pa", "pvn")
+#: Conductances ``g_*`` (mL/s/mmHg): the resistances' and the splanchnic bed's (HA ∥ DIG).
+CONDUCTIVE_VESSELS = ("ha", "dig", "splanchnic", "liver", "rem", "ven", "vc", "pa", "pvn")
+
+#: The parameter row's slots, in order.
+PARAMETER_ROW: tuple[str, ...] = (
+    "period_s",
+    *(f"{chamber}_{slot}" for chamber in CHAMBERS for slot in CHAMBER_SLOTS),
+    *(f"c_{vessel}" for vessel in COMPLIANT_VESSELS),
+    *(f"r_{vessel}" for vessel in RESISTIVE_VESSELS),
+    "log10_r_min", "log10_r_max", "steepness_per_mmhg",
+    "liver_distensibility_per_mmhg", "portal_reference_pressure_mmhg",
+    *(f"e_{vessel}" for vessel in COMPLIANT_VESSELS),
+    *(f"g_{vessel}" for vessel in CONDUCTIVE_VESSELS),
+    *(f"valve_constant_{k}" for k in range(VALVE_N_CONSTANTS)),
+    *(f"{chamber}_elastance_now" for chamber in CHAMBERS),
+)
+#: Index of each slot of the parameter row, by name.
+ROW: dict[str, int] = {name: index for index, name in enumerate(PARAMETER_ROW)}
+N_PARAMS = len(PARAMETER_ROW)
+
+P_PERIOD = ROW["period_s"]
+#: First slot of each chamber's block (LA, LV, RA, RV), and the offsets within a block.
+P_LA, P_LV, P_RA, P_RV = (ROW[f"{chamber}_active_elastance"] for chamber in CHAMBERS)
+P_CHAMBERS = (P_LA, P_LV, P_RA, P_RV)
+CH_ACTIVE = CHAMBER_SLOTS.index("active_elastance")
+CH_PASSIVE = CHAMBER_SLOTS.index("passive_elastance")
+CH_ONSET = CHAMBER_SLOTS.index("onset_s")
+CH_CONTRACTION = CHAMBER_SLOTS.index("contraction_s")
+CH_RELAXATION = CHAMBER_SLOTS.index("relaxation_s")
+CH_V0 = CHAMBER_SLOTS.index("v0_ml")
+P_C_AR, P_C_PV, P_C_SV, P_C_VC, P_C_PA, P_C_PVN = (
+    ROW[f"c_{vessel}"] for vessel in COMPLIANT_VESSELS)
+P_R_HA, P_R_DIG, P_R_LIVER, P_R_REM, P_R_VEN, P_R_VC, P_R_PA, P_R_PVN = (
+    ROW[f"r_{vessel}"] for vessel in RESISTIVE_VESSELS)
+P_LOG_RMIN = ROW["log10_r_min"]
+P_LOG_RMAX = ROW["log10_r_max"]
+P_STEEPNESS = ROW["steepness_per_mmhg"]
+P_DISTENSIBILITY = ROW["liver_distensibility_per_mmhg"]
+P_PORTAL_REF = ROW["portal_reference_pressure_mmhg"]
+P_E_AR, P_E_PV, P_E_SV, P_E_VC, P_E_PA, P_E_PVN = (
+    ROW[f"e_{vessel}"] for vessel in COMPLIANT_VESSELS)
+P_G_HA, P_G_DIG, P_G_SPLANCHNIC, P_G_LIVER, P_G_REM, P_G_VEN, P_G_VC, P_G_PA, P_G_PVN = (
+    ROW[f"g_{vessel}"] for vessel in CONDUCTIVE_VESSELS)
+P_VALVE = ROW["valve_constant_0"]
+P_ELASTANCE = ROW["la_elastance_now"]
 
 # Observed channels.
 (O_P_LA, O_P_LV, O_P_RA, O_P_RV, O_P_AR, O_P_PV, O_P_SV, O_P_VC, O_P_PA, O_P_PVN,
@@ -180,11 +223,24 @@ EXTRA_NAMES = (
 
 
 @numba.njit(cache=True, inline="always")
-def _same_timing(p, j, k):
-    """Whether chambers ``j`` and ``k`` share onset, contraction and relaxation times."""
-    a = P_CHAMBER + 6 * j
-    b = P_CHAMBER + 6 * k
-    return p[a + 2] == p[b + 2] and p[a + 3] == p[b + 3] and p[a + 4] == p[b + 4]
+def _same_timing(p, a, b):
+    """Whether the chambers whose blocks start at slots ``a`` and ``b`` share onset,
+    contraction and relaxation times."""
+    return (p[a + CH_ONSET] == p[b + CH_ONSET] and p[a + CH_CONTRACTION] == p[b + CH_CONTRACTION]
+            and p[a + CH_RELAXATION] == p[b + CH_RELAXATION])
+
+
+@numba.njit(cache=True, inline="always")
+def _activation_of(t, period, p, base):
+    """Activation (0 to 1) at time ``t`` (s) of the chamber whose block starts at ``base``."""
+    return activation(t, period, p[base + CH_ONSET], p[base + CH_CONTRACTION],
+                      p[base + CH_RELAXATION])
+
+
+@numba.njit(cache=True, inline="always")
+def _elastance_of(p, base, act):
+    """Elastance E_B + E_A·act (mmHg/mL) of the chamber whose block starts at ``base``."""
+    return p[base + CH_PASSIVE] + p[base + CH_ACTIVE] * act
 
 
 @numba.njit(cache=True, inline="always")
@@ -195,15 +251,12 @@ def _elastances(t, p):
     (the default), which saves half of the cosines.
     """
     period = p[P_PERIOD]
-    b = P_CHAMBER
-    act_la = activation(t, period, p[b + 2], p[b + 3], p[b + 4])
-    act_lv = activation(t, period, p[b + 8], p[b + 9], p[b + 10])
-    act_ra = act_la if _same_timing(p, 0, 2) else activation(t, period, p[b + 14],
-                                                             p[b + 15], p[b + 16])
-    act_rv = act_lv if _same_timing(p, 1, 3) else activation(t, period, p[b + 20],
-                                                             p[b + 21], p[b + 22])
-    return (p[b + 1] + p[b] * act_la, p[b + 7] + p[b + 6] * act_lv,
-            p[b + 13] + p[b + 12] * act_ra, p[b + 19] + p[b + 18] * act_rv)
+    act_la = _activation_of(t, period, p, P_LA)
+    act_lv = _activation_of(t, period, p, P_LV)
+    act_ra = act_la if _same_timing(p, P_LA, P_RA) else _activation_of(t, period, p, P_RA)
+    act_rv = act_lv if _same_timing(p, P_LV, P_RV) else _activation_of(t, period, p, P_RV)
+    return (_elastance_of(p, P_LA, act_la), _elastance_of(p, P_LV, act_lv),
+            _elastance_of(p, P_RA, act_ra), _elastance_of(p, P_RV, act_rv))
 
 
 @drive_function
@@ -225,12 +278,11 @@ def _chamber_pressures(y, p, e_la, e_lv, e_ra, e_rv):
     intrathoracic pressure ``y[TH]``.
     """
     thorax = y[TH]
-    b = P_CHAMBER
     return (
-        e_la * (y[LA] - p[b + 5]) + thorax,
-        e_lv * (y[LV] - p[b + 11]) + thorax,
-        e_ra * (y[RA] - p[b + 17]) + thorax,
-        e_rv * (y[RV] - p[b + 23]) + thorax,
+        e_la * (y[LA] - p[P_LA + CH_V0]) + thorax,
+        e_lv * (y[LV] - p[P_LV + CH_V0]) + thorax,
+        e_ra * (y[RA] - p[P_RA + CH_V0]) + thorax,
+        e_rv * (y[RV] - p[P_RV + CH_V0]) + thorax,
     )
 
 
@@ -437,15 +489,14 @@ def build_parameters(
     p = np.empty((n, N_PARAMS))
     period = 60.0 / values["heart_rate"]
     p[:, P_PERIOD] = period
-    for k, chamber in enumerate(CHAMBERS):
+    for chamber, base in zip(CHAMBERS, P_CHAMBERS, strict=True):
         timing = settings["chambers"][chamber]
-        base = P_CHAMBER + 6 * k
-        p[:, base] = values[f"{chamber}_active_elastance"]
-        p[:, base + 1] = values[f"{chamber}_passive_elastance"]
-        p[:, base + 2] = timing["onset"] * period
-        p[:, base + 3] = timing["t_contraction"] * period
-        p[:, base + 4] = timing["t_relaxation"] * period
-        p[:, base + 5] = timing["v0_ml"]
+        p[:, base + CH_ACTIVE] = values[f"{chamber}_active_elastance"]
+        p[:, base + CH_PASSIVE] = values[f"{chamber}_passive_elastance"]
+        p[:, base + CH_ONSET] = timing["onset"] * period
+        p[:, base + CH_CONTRACTION] = timing["t_contraction"] * period
+        p[:, base + CH_RELAXATION] = timing["t_relaxation"] * period
+        p[:, base + CH_V0] = timing["v0_ml"]
     comp = settings["compliances_ml_per_mmhg"]
     res = settings["resistances_mmhg_s_per_ml"]
     p[:, P_C_AR] = comp["systemic_arteries"]
@@ -509,10 +560,12 @@ def initial_state(values: dict[str, np.ndarray], params: np.ndarray,
     vol = np.empty((len(flow), N_STATES))
 
     def chamber(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        base = P_CHAMBER + 6 * k
-        act = np.array([activation(0.0, period[i], params[i, base + 2], params[i, base + 3],
-                                   params[i, base + 4]) for i in range(len(flow))])
-        return params[:, base], params[:, base + 1], params[:, base + 5], act
+        base = P_CHAMBERS[k]
+        act = np.array([activation(0.0, period[i], params[i, base + CH_ONSET],
+                                   params[i, base + CH_CONTRACTION],
+                                   params[i, base + CH_RELAXATION]) for i in range(len(flow))])
+        return (params[:, base + CH_ACTIVE], params[:, base + CH_PASSIVE],
+                params[:, base + CH_V0], act)
 
     ea_lv, eb_lv, v0_lv, _ = chamber(1)
     ea_rv, eb_rv, v0_rv, _ = chamber(3)
@@ -548,7 +601,7 @@ def initial_state(values: dict[str, np.ndarray], params: np.ndarray,
 
 def stressed_volume(state: np.ndarray, params: np.ndarray) -> np.ndarray:
     """Stressed blood volume (mL): vessel volumes plus chamber volumes above V0."""
-    unloaded = sum(params[:, P_CHAMBER + 6 * k + 5] for k in range(len(CHAMBERS)))
+    unloaded = sum(params[:, base + CH_V0] for base in P_CHAMBERS)
     return state[:, VOLUME_STATES].sum(axis=1) - unloaded
 
 
@@ -585,12 +638,12 @@ def calibration_for(values: dict[str, np.ndarray], params: np.ndarray,
     """
     compliance = np.zeros((len(params), N_STATES))
     for k, index in enumerate((LA, LV, RA, RV)):
-        compliance[:, index] = 1.0 / params[:, P_CHAMBER + 6 * k + 1]
+        compliance[:, index] = 1.0 / params[:, P_CHAMBERS[k] + CH_PASSIVE]
     for index, column in ((AR, P_C_AR), (PV, P_C_PV), (SV, P_C_SV), (VC, P_C_VC),
                           (PA, P_C_PA), (PVN, P_C_PVN)):
         compliance[:, index] = params[:, column]
     total = compliance.sum(axis=1)
-    slope = 0.5 / (params[:, P_PERIOD] * params[:, P_CHAMBER + 6 * 3 + 1] * total)
+    slope = 0.5 / (params[:, P_PERIOD] * params[:, P_RV + CH_PASSIVE] * total)
     cal = settings["calibration"]
     flow_target = values["target_cardiac_output"] * ML_S_PER_L_MIN
     volume_direction = compliance / total[:, None]
@@ -628,8 +681,8 @@ def fastest_time_constant(params: np.ndarray) -> np.ndarray:
     r_min = 10.0 ** params[:, P_LOG_RMIN]
 
     def chamber(k: int, peak: bool) -> np.ndarray:
-        base = P_CHAMBER + 6 * k
-        return params[:, base + 1] + (params[:, base] if peak else 0.0)
+        base = P_CHAMBERS[k]
+        return params[:, base + CH_PASSIVE] + (params[:, base + CH_ACTIVE] if peak else 0.0)
 
     e = {name: params[:, col] for name, col in (("ar", P_E_AR), ("pv", P_E_PV), ("sv", P_E_SV),
                                                 ("vc", P_E_VC), ("pa", P_E_PA),
@@ -655,8 +708,8 @@ def cycle_values(observed: np.ndarray, params: np.ndarray) -> dict[str, np.ndarr
     The final cycle starts at phase 0 of the beat.
     """
     period = params[:, P_PERIOD]
-    lv_onset = params[:, P_CHAMBER + 6 * 1 + 2] / period
-    rv_onset = params[:, P_CHAMBER + 6 * 3 + 2] / period
+    lv_onset = params[:, P_LV + CH_ONSET] / period
+    rv_onset = params[:, P_RV + CH_ONSET] / period
     return {
         "mean_arterial_pressure": co.cycle_mean(observed, O_P_AR),
         "portal_pressure": co.cycle_mean(observed, O_P_PV),
@@ -671,17 +724,6 @@ def cycle_values(observed: np.ndarray, params: np.ndarray) -> dict[str, np.ndarr
         "rv_end_diastolic_volume": co.end_diastolic_volume(observed, O_V_RV),
         "la_end_diastolic_volume": co.value_at_phase(observed, O_V_LA, lv_onset),
     }
-
-
-def periodic_options(settings: dict[str, Any]) -> PeriodicOptions:
-    """Solver settings from the ``solver`` option."""
-    s = settings["solver"]
-    return PeriodicOptions(
-        max_cycles=int(s["max_cycles"]), tolerance=float(s["tolerance"]),
-        samples_per_cycle=int(s["samples_per_cycle"]), steps_per_cycle=int(s["steps_per_cycle"]),
-        acceleration_window=int(s["acceleration_window"]),
-        warmup_cycles=int(s["warmup_cycles"]),
-    )
 
 
 def calibration_misses(values: dict[str, np.ndarray], achieved: dict[str, np.ndarray], j: int,
@@ -736,7 +778,7 @@ class LiverModel(Model):
         # Shipped defaults, completed by the file's options, every value checked
         # (metacirc.models.options, shared by the three models).
         self.settings = settle_options(self.name, space.options, space.source)
-        self.solver_options = periodic_options(self.settings)
+        self.solver_options = PeriodicOptions.from_options(self.settings["solver"])
 
     def steps_per_cycle(self, params: np.ndarray) -> np.ndarray:
         """RK4 steps per beat of each parameter row: the option, more for stiff samples."""

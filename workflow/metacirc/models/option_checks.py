@@ -8,6 +8,9 @@ at Snakemake's parse time (so ``options: {resection: middle}`` fails ``snakemake
 the model modules call it through :func:`metacirc.models.options.settle_options` when they
 are built: one check.
 
+The periodic solver's settings have one check, :func:`periodic_solver_problems`, which
+:class:`metacirc.models.solver.PeriodicOptions` runs on itself too.
+
 Light on purpose (no numba, no model module). A key the checks do not know is not checked
 here (a model that adds an option adds its rule here); a key path that a model's file no
 longer has is skipped.
@@ -16,6 +19,7 @@ longer has is skipped.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -33,8 +37,8 @@ CALIBRATION_MODES: tuple[str, ...] = ("six_targets", "cardiac_output")
 
 
 def is_number(value: Any) -> bool:
-    """A finite int or float (a bool is not a number here)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(
+    """A finite real number: an int or a float, numpy's included (a bool is not one here)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(
         value
     )
 
@@ -82,8 +86,16 @@ class _Checker:
             self.problems.append((path, value, allowed))
 
 
-def _periodic_solver(check: _Checker, prefix: str) -> None:
-    """Settings of the shared periodic solver (``PeriodicOptions``) under ``prefix``."""
+def periodic_solver_problems(options: dict[str, Any], prefix: str = "") -> list[Problem]:
+    """The problems of the periodic solver's settings: THE check of them, for every model.
+
+    ``options`` holds the settings under the dotted key path ``prefix`` (``"solver"`` for
+    Model 1, ``""``, the top level, for Model 2); the keys are those of
+    :class:`metacirc.models.solver.PeriodicOptions` (which checks itself with this function)
+    plus a model's ``max_steps_per_cycle`` (the cap of its per-sample step refinement). A
+    key that is not there is not checked.
+    """
+    check = _Checker(options)
     p = f"{prefix}." if prefix else ""
     check.number(f"{p}max_cycles", lambda v: v >= 1, ">= 1", integer=True)
     check.number(f"{p}tolerance", lambda v: v > 0, "> 0")
@@ -102,6 +114,7 @@ def _periodic_solver(check: _Checker, prefix: str) -> None:
     check.number(f"{p}acceleration_window", lambda v: v >= 0, ">= 0 (0: no acceleration)",
                  integer=True)
     check.number(f"{p}warmup_cycles", lambda v: v >= 0, ">= 0", integer=True)
+    return check.problems
 
 
 def liver_problems(options: dict[str, Any]) -> list[Problem]:
@@ -148,7 +161,7 @@ def liver_problems(options: dict[str, Any]) -> list[Problem]:
                       and all(is_number(b) for b in bounds) and bounds[0] < bounds[1]):
         check.problems.append(("calibration.intrathoracic_pressure_range_mmhg", bounds,
                                "[low, high] in mmHg with low < high"))
-    _periodic_solver(check, "solver")
+    check.problems.extend(periodic_solver_problems(options, "solver"))
     return check.problems
 
 
@@ -158,7 +171,7 @@ def pah_problems(options: dict[str, Any]) -> list[Problem]:
     found, origin = check.value("shunt_origin")
     if found and origin not in SHUNT_ORIGINS:
         check.problems.append(("shunt_origin", origin, f"one of {', '.join(SHUNT_ORIGINS)}"))
-    _periodic_solver(check, "")
+    check.problems.extend(periodic_solver_problems(options))
     check.number("stiffness_limit", lambda v: v > 0, "> 0 (rate times step)")
     found, balance = check.value("flow_balance_tolerance")
     if found and balance is not None and not (is_number(balance) and balance > 0):

@@ -55,9 +55,10 @@ volume (the sum of the 13 volumes) is conserved by construction.
 Numerics: the shared batched RK4 solver (:mod:`metacirc.models.solver`). A contracting
 single-fibre chamber is stiff (its series elastic element gives ∂p/∂V of tens of mmHg/mL)
 and, through an open valve, limits the explicit step; how much depends on the sample.
-:func:`solve` therefore refines the step per sample: a sample whose estimated fastest rate
-times the step exceeds ``stiffness_limit`` (or which fails) is solved again with twice the
-steps; one still above the limit at ``max_steps_per_cycle`` gets the status ``too_stiff``.
+:func:`solve` therefore refines the step per sample (the solver's
+:func:`~metacirc.models.solver.solve_refined`): a sample whose estimated fastest rate times
+the step exceeds ``stiffness_limit`` (or which fails) is solved again with twice the steps;
+one still above the limit at ``max_steps_per_cycle`` gets the status ``too_stiff``.
 
 Periodic state: the solver's test bounds each state's drift over the final beat by
 ``tolerance`` of its own scale, but Qp:Qs, the ratio of two mean flows, rests on the drift of
@@ -65,16 +66,16 @@ seven volumes together against the stroke volume (1e-3 left Qp:Qs up to 2e-3 off
 a shunt). :func:`solve` therefore also tests the quantity itself: the final beat's mean-flow
 balance (Q_p + Q_shunt − Q_s)/Q_s, taken exactly from the volumes (:func:`flow_imbalance`),
 must be within ``flow_balance_tolerance`` (1e-4); a sample that misses it is continued with a
-tighter state tolerance. With ``tolerance`` 1e-4 the continuation is rarely needed (none of
-1,200 default-design samples), and each run costs about one beat more than at 1e-3.
+tighter state tolerance (the solver's :class:`~metacirc.models.solver.BalanceContinuation`).
+With ``tolerance`` 1e-4 the continuation is rarely needed (none of 1,200 default-design
+samples), and each run costs about one beat more than at 1e-3.
 Outputs: :func:`cycle_outputs`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from metacirc.models import cycle_outputs as co
@@ -96,13 +97,15 @@ from metacirc.models.components.fibre import (
 )
 from metacirc.models.components.valves import VALVE_R_MAX, VALVE_STEEPNESS, valve_flow
 from metacirc.models.components.vessels import MMHG_IN_DYN_CM2, quadratic_resistance_flow
+from metacirc.models.jit import numba
 from metacirc.models.option_checks import SHUNT_ORIGINS
 from metacirc.models.options import settle_options
 from metacirc.models.solver import (
+    BalanceContinuation,
     PeriodicOptions,
-    PeriodicSolution,
+    StepRefinement,
     model_function,
-    solve_periodic,
+    solve_refined,
 )
 
 # --------------------------------------------------------------------------------------
@@ -505,43 +508,6 @@ class PahSolution:
     state_tolerance: np.ndarray
 
 
-def _solve_balanced(
-    y0: np.ndarray,
-    params: np.ndarray,
-    options: PeriodicOptions,
-    flow_balance_tolerance: float | None,
-) -> tuple[PeriodicSolution, np.ndarray, np.ndarray]:
-    """Periodic solve with ``options``, then the flow-balance continuation (see :func:`solve`).
-
-    Returns the solution (``cycles`` counting every beat integrated), each sample's
-    :func:`flow_imbalance` and the state tolerance of its final solve.
-    """
-    period = params[:, PERIOD]
-    sol = solve_periodic(pah_rhs, pah_observe, N_OBSERVED, y0, params, period, options)
-    imbalance = flow_imbalance(sol.observed, period)
-    tolerance = np.full(len(period), options.tolerance)
-    if flow_balance_tolerance is None:
-        return sol, imbalance, tolerance
-    state_tolerance = options.tolerance
-    for _ in range(BALANCE_ROUNDS):
-        rows = np.flatnonzero(sol.finite & sol.converged
-                              & ~(np.abs(imbalance) <= flow_balance_tolerance))
-        if not rows.size:
-            break
-        state_tolerance /= BALANCE_TIGHTENING
-        more = solve_periodic(pah_rhs, pah_observe, N_OBSERVED, sol.state[rows], params[rows],
-                              period[rows], replace(options, tolerance=state_tolerance))
-        sol.state[rows] = more.state
-        sol.observed[rows] = more.observed
-        sol.cycles[rows] += more.cycles
-        sol.converged[rows] = more.converged
-        sol.finite[rows] = more.finite
-        sol.residual[rows] = more.residual
-        imbalance[rows] = flow_imbalance(more.observed, period[rows])
-        tolerance[rows] = state_tolerance
-    return sol, imbalance, tolerance
-
-
 def solve(
     values: dict[str, np.ndarray],
     variant: str = "post",
@@ -551,7 +517,9 @@ def solve(
     max_steps_per_cycle: int = 4800,
     flow_balance_tolerance: float | None = 1e-4,
 ) -> PahSolution:
-    """Periodic solution of a batch, refining the RK4 step per sample where needed.
+    """Periodic solution of a batch, refining the RK4 step per sample where needed
+    (:func:`metacirc.models.solver.solve_refined`, with this model's stiffness observable
+    and flow balance).
 
     The single-fibre chambers are stiff while they contract against an open valve (the
     series elastic element makes ∂p/∂V tens of mmHg/mL), and how stiff depends on the
@@ -574,54 +542,15 @@ def solve(
     not matter.
     """
     options = options or PeriodicOptions()
-    if flow_balance_tolerance is not None and not flow_balance_tolerance > 0:
-        raise ValueError(
-            f"pah: option flow_balance_tolerance={flow_balance_tolerance!r}; allowed is a "
-            "number > 0 (the largest |Q_p + Q_shunt - Q_s|/Q_s of the final beat) or null"
-        )
     params, y0 = prepare_batch(values, variant, shunt_origin)
-    n = params.shape[0]
-    period = params[:, PERIOD]
-    s = options.samples_per_cycle
-    state = np.empty((n, N_STATES))
-    observed = np.empty((n, s + 1, N_OBSERVED))
-    cycles = np.zeros(n, dtype=np.int64)
-    converged = np.zeros(n, dtype=bool)
-    finite = np.zeros(n, dtype=bool)
-    residual = np.full(n, np.inf)
-    steps_used = np.zeros(n, dtype=np.int64)
-    stiffness_step = np.full(n, np.nan)
-    imbalance = np.full(n, np.nan)
-    state_tolerance = np.full(n, options.tolerance)
-    pending = np.arange(n)
-    steps = options.steps_per_cycle
-    while pending.size:
-        run_options = replace(options, steps_per_cycle=steps)
-        sol, run_imbalance, run_tolerance = _solve_balanced(
-            y0[pending], params[pending], run_options, flow_balance_tolerance)
-        rate = np.max(sol.observed[:, :, O_STIFFNESS], axis=1)
-        product = rate * period[pending] / steps
-        state[pending] = sol.state
-        observed[pending] = sol.observed
-        cycles[pending] = sol.cycles
-        converged[pending] = sol.converged
-        finite[pending] = sol.finite
-        residual[pending] = sol.residual
-        steps_used[pending] = steps
-        stiffness_step[pending] = product
-        imbalance[pending] = run_imbalance
-        state_tolerance[pending] = run_tolerance
-        retry = ~sol.finite | ~sol.converged | ~(product <= stiffness_limit)
-        if 2 * steps > max_steps_per_cycle:
-            break
-        pending = pending[retry]
-        steps *= 2
-    too_stiff = finite & ~(stiffness_step <= stiffness_limit)
-    balanced = (np.ones(n, dtype=bool) if flow_balance_tolerance is None
-                else np.abs(imbalance) <= flow_balance_tolerance)
-    return PahSolution(state, observed, cycles, converged, finite, residual, params, y0,
-                       steps_used, stiffness_step, too_stiff, imbalance, balanced,
-                       state_tolerance)
+    balance = BalanceContinuation(flow_imbalance, flow_balance_tolerance, BALANCE_ROUNDS,
+                                  BALANCE_TIGHTENING)
+    sol = solve_refined(pah_rhs, pah_observe, N_OBSERVED, y0, params, params[:, PERIOD],
+                        options, StepRefinement(O_STIFFNESS, stiffness_limit,
+                                                max_steps_per_cycle), balance)
+    return PahSolution(sol.state, sol.observed, sol.cycles, sol.converged, sol.finite,
+                       sol.residual, params, y0, sol.steps_per_cycle, sol.stiffness_step,
+                       sol.too_stiff, sol.imbalance, sol.balanced, sol.state_tolerance)
 
 
 def cycle_outputs(observed: np.ndarray) -> dict[str, np.ndarray]:
@@ -704,13 +633,7 @@ class PahModel(Model):
     @property
     def solver_options(self) -> PeriodicOptions:
         """Periodic-solver settings from the model's options."""
-        o = self.settings
-        return PeriodicOptions(
-            max_cycles=int(o["max_cycles"]),
-            tolerance=float(o["tolerance"]),
-            steps_per_cycle=int(o["steps_per_cycle"]),
-            samples_per_cycle=int(o["samples_per_cycle"]),
-        )
+        return PeriodicOptions.from_options(self.settings)
 
     def solve(self, values: dict[str, np.ndarray]) -> PahSolution:
         """Periodic solution of a batch of full input dicts, with this model's options."""
@@ -761,48 +684,3 @@ class PahModel(Model):
         extras["flow_imbalance"] = solution.flow_imbalance
         return SimulationResult(outputs=declared, status=status, reason=reason, extras=extras)
 
-
-def reference_solution(
-    params_row: np.ndarray,
-    y0_row: np.ndarray,
-    samples_per_cycle: int = 200,
-    rtol: float = 1e-8,
-    atol: float = 1e-9,
-    tolerance: float = 1e-7,
-    max_cycles: int = 400,
-) -> tuple[np.ndarray, int]:
-    """One sample solved by scipy's LSODA (stiff/non-stiff switching), for checks.
-
-    The same equations as the batched solver (:func:`pah_rhs`), integrated beat by beat
-    from ``y0_row`` without acceleration until no state changes by more than
-    ``tolerance`` (relative) over a beat. Returns the observables of the final beat on the
-    output grid, (samples_per_cycle + 1, :data:`N_OBSERVED`), and the beats integrated.
-    Slow (about 10 ms per beat); meant for tests and benchmarks, not for studies.
-    """
-    from scipy.integrate import solve_ivp
-
-    p = np.ascontiguousarray(params_row, dtype=np.float64)
-    period = p[PERIOD]
-
-    def fun(t: float, y: np.ndarray) -> np.ndarray:
-        dydt = np.empty(N_STATES)
-        pah_rhs(t, np.ascontiguousarray(y), p, dydt)
-        return dydt
-
-    y = np.array(y0_row, dtype=np.float64)
-    grid = np.linspace(0.0, period, samples_per_cycle + 1)
-    for cycle in range(max_cycles):
-        t0 = cycle * period
-        run = solve_ivp(fun, (t0, t0 + period), y, method="LSODA", t_eval=t0 + grid,
-                        rtol=rtol, atol=atol)
-        if not run.success:
-            raise RuntimeError(f"reference_solution: LSODA failed in beat {cycle}: {run.message}")
-        y_next = run.y[:, -1]
-        change = np.max(np.abs(y_next - y) / np.maximum(np.abs(y_next), 1e-6))
-        y = y_next
-        if change < tolerance:
-            break
-    observed = np.empty((samples_per_cycle + 1, N_OBSERVED))
-    for k in range(samples_per_cycle + 1):
-        pah_observe(t0 + grid[k], np.ascontiguousarray(run.y[:, k]), p, observed[k])
-    return observed, cycle + 1

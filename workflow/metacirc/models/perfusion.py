@@ -42,7 +42,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numba
 import numpy as np
 
 from metacirc.models.base import (
@@ -54,6 +53,7 @@ from metacirc.models.base import (
     ok_status,
 )
 from metacirc.models.components.vessels import MMHG_IN_DYN_CM2
+from metacirc.models.jit import numba
 from metacirc.models.options import settle_options
 from metacirc.models.transport import (
     box_transfer,

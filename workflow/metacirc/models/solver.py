@@ -40,6 +40,13 @@ evaluates once per sample at the half steps of one beat, and whose values it wri
 given slots of the sample's copy of its parameter row before each call of ``rhs`` and
 ``observe``. Without one, nothing changes.
 
+A model whose stiffness depends on the sample and its periodic state (Model 2's
+single-fibre chambers), so that no step can be set beforehand, calls :func:`solve_refined`
+instead: the RK4 step is doubled per sample until an observable bound of the fastest rate
+times the step is below a limit (:class:`StepRefinement`), and a converged sample whose
+final beat misses a balance (mean flows, say) may be continued at a tighter tolerance
+(:class:`BalanceContinuation`).
+
 Why this method
 ---------------
 - Integrator: classical fixed-step RK4, ``steps_per_cycle`` steps per beat (per sample if
@@ -92,11 +99,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
+from typing import Any
 
-import numba
 import numpy as np
 from numba import types
+
+from metacirc.models.jit import numba
+from metacirc.models.option_checks import periodic_solver_problems
 
 #: Signature of a model's ``rhs(t, y, p, dydt)`` and ``observe(t, y, p, out)``.
 MODEL_FUNCTION_SIGNATURE = types.void(
@@ -164,6 +174,10 @@ class PeriodicOptions:
     plain beat-to-beat iteration, converged on the last change alone); the first
     ``warmup_cycles`` beats are plain iterations; a step whose affine weights sum in
     magnitude to more than ``max_amplification`` is refused and the memory restarted.
+
+    One layout and one check for every model: a model builds its settings from its
+    options with :meth:`from_options`, and the values are checked (here, and in a study's
+    options at parse time) by :func:`metacirc.models.option_checks.periodic_solver_problems`.
     """
 
     max_cycles: int = 60
@@ -176,28 +190,25 @@ class PeriodicOptions:
     max_amplification: float = 1e4
 
     def __post_init__(self) -> None:
-        if self.max_cycles < 1:
-            raise ValueError(f"PeriodicOptions.max_cycles must be >= 1, got {self.max_cycles}")
-        if not self.tolerance > 0:
-            raise ValueError(f"PeriodicOptions.tolerance must be > 0, got {self.tolerance}")
-        if self.samples_per_cycle < 2:
-            raise ValueError(
-                f"PeriodicOptions.samples_per_cycle must be >= 2, got {self.samples_per_cycle}"
-            )
-        if self.steps_per_cycle < 1 or self.steps_per_cycle % self.samples_per_cycle:
-            raise ValueError(
-                f"PeriodicOptions.steps_per_cycle ({self.steps_per_cycle}) must be a positive "
-                f"multiple of samples_per_cycle ({self.samples_per_cycle})"
-            )
-        if self.acceleration_window < 0:
-            raise ValueError(
-                "PeriodicOptions.acceleration_window must be >= 0 (0: no acceleration), "
-                f"got {self.acceleration_window}"
-            )
-        if self.warmup_cycles < 0:
-            raise ValueError(
-                f"PeriodicOptions.warmup_cycles must be >= 0, got {self.warmup_cycles}"
-            )
+        settings = {field.name: getattr(self, field.name) for field in fields(self)}
+        problems = periodic_solver_problems(settings)
+        if problems:
+            raise ValueError("; ".join(f"PeriodicOptions.{path} = {value!r}: it must be "
+                                       f"{allowed}" for path, value, allowed in problems))
+
+    @classmethod
+    def from_options(cls, settings: dict[str, Any]) -> PeriodicOptions:
+        """The settings of a model's settled options: THE way every model builds them.
+
+        ``settings`` is the dict that holds the solver's keys (Model 1's ``solver``
+        option; Model 2's options, where they sit at the top level); every key that is a
+        field of this class is taken (ints as ints, numbers as floats), the others (a
+        model's own, such as ``max_steps_per_cycle``) are left, and a field without a key
+        keeps its default. The values were checked with the options
+        (:func:`metacirc.models.option_checks.periodic_solver_problems`), and are again here.
+        """
+        return cls(**{field.name: (int if field.type == "int" else float)(settings[field.name])
+                      for field in fields(cls) if field.name in settings})
 
 
 @dataclass(frozen=True)
@@ -776,3 +787,172 @@ def solve_periodic(
         added_volume = np.einsum("bk,bki->b", added, direction[:, :, volumes])
     return PeriodicSolution(state, observed, cycles, converged, finite, residual, calibrated,
                             added_volume, start_time, last_change, added)
+
+
+@dataclass(frozen=True)
+class StepRefinement:
+    """Per-sample step doubling around :func:`solve_periodic` (:func:`solve_refined`).
+
+    ``rate_channel``: the observable that bounds the model's fastest relaxation rate (1/s)
+    at each output point; its largest value over the final beat times the step (s) is the
+    sample's stiffness step (dimensionless). ``limit``: the largest stiffness step allowed
+    (RK4 is stable up to 2.79 on the real axis; set it from accuracy tests).
+    ``max_steps_per_cycle``: the cap of the doubling, RK4 steps per beat.
+    """
+
+    rate_channel: int
+    limit: float
+    max_steps_per_cycle: int
+
+
+@dataclass(frozen=True)
+class BalanceContinuation:
+    """Continuation of the converged samples whose final beat misses a balance.
+
+    ``imbalance(observed, period)`` gives each sample's imbalance (B,), dimensionless, from
+    its final beat's observables (B, samples_per_cycle + 1, n_observed) and its period (B,)
+    in s; it is zero on the periodic state. A finite, converged sample with |imbalance|
+    above ``tolerance`` (``None``: measured, never continued) is solved again from the
+    start of its final beat with the periodic state tolerance divided by ``tightening``,
+    up to ``rounds`` times (each at most ``max_cycles`` beats).
+    """
+
+    imbalance: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    tolerance: float | None
+    rounds: int = 3
+    tightening: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.tolerance is not None and not self.tolerance > 0:
+            raise ValueError(
+                f"BalanceContinuation.tolerance={self.tolerance!r}; allowed is a number > 0 "
+                "(the largest |imbalance| of the final beat) or None (no continuation)")
+
+
+@dataclass
+class RefinedSolution:
+    """Result of :func:`solve_refined`, each sample at the step count it needed.
+
+    The fields of :class:`PeriodicSolution` ``state``, ``observed``, ``cycles`` (every beat
+    integrated at the final step count, continuations included), ``converged``,
+    ``finite``, ``residual``; plus ``steps_per_cycle`` (B,): RK4 steps per beat used,
+    ``stiffness_step`` (B,): see :class:`StepRefinement`, ``too_stiff`` (B,): finite but
+    above the limit at the step cap, ``imbalance`` (B,): the final beat's
+    (:class:`BalanceContinuation`; NaN without one), ``balanced`` (B,): within its tolerance
+    (True without one) and ``state_tolerance`` (B,): the periodic tolerance of the final
+    solve (relative).
+    """
+
+    state: np.ndarray
+    observed: np.ndarray
+    cycles: np.ndarray
+    converged: np.ndarray
+    finite: np.ndarray
+    residual: np.ndarray
+    steps_per_cycle: np.ndarray
+    stiffness_step: np.ndarray
+    too_stiff: np.ndarray
+    imbalance: np.ndarray
+    balanced: np.ndarray
+    state_tolerance: np.ndarray
+
+
+def _solve_balanced(
+    rhs, observe, n_observed: int, y0: np.ndarray, params: np.ndarray, period: np.ndarray,
+    options: PeriodicOptions, balance: BalanceContinuation | None,
+) -> tuple[PeriodicSolution, np.ndarray, np.ndarray]:
+    """:func:`solve_periodic`, then the balance continuation (see :func:`solve_refined`).
+
+    Returns the solution (``cycles`` counting every beat integrated), each sample's
+    imbalance (NaN without ``balance``) and the state tolerance of its final solve.
+    """
+    sol = solve_periodic(rhs, observe, n_observed, y0, params, period, options)
+    tolerance = np.full(len(period), options.tolerance)
+    if balance is None:
+        return sol, np.full(len(period), np.nan), tolerance
+    imbalance = balance.imbalance(sol.observed, period)
+    if balance.tolerance is None:
+        return sol, imbalance, tolerance
+    state_tolerance = options.tolerance
+    for _ in range(balance.rounds):
+        rows = np.flatnonzero(sol.finite & sol.converged
+                              & ~(np.abs(imbalance) <= balance.tolerance))
+        if not rows.size:
+            break
+        state_tolerance /= balance.tightening
+        more = solve_periodic(rhs, observe, n_observed, sol.state[rows], params[rows],
+                              period[rows], replace(options, tolerance=state_tolerance))
+        sol.state[rows] = more.state
+        sol.observed[rows] = more.observed
+        sol.cycles[rows] += more.cycles
+        sol.converged[rows] = more.converged
+        sol.finite[rows] = more.finite
+        sol.residual[rows] = more.residual
+        imbalance[rows] = balance.imbalance(more.observed, period[rows])
+        tolerance[rows] = state_tolerance
+    return sol, imbalance, tolerance
+
+
+def solve_refined(
+    rhs,
+    observe,
+    n_observed: int,
+    y0: np.ndarray,
+    params: np.ndarray,
+    period: np.ndarray,
+    options: PeriodicOptions,
+    refinement: StepRefinement,
+    balance: BalanceContinuation | None = None,
+) -> RefinedSolution:
+    """:func:`solve_periodic` with the RK4 step refined per sample where needed.
+
+    For a model whose stiffness depends on the sample (and on its periodic state, so that
+    no step can be set beforehand). Every sample is first solved with
+    ``options.steps_per_cycle`` steps per beat (then continued by ``balance``, if given);
+    a sample that comes out non-finite, unconverged, or with its stiffness step above
+    ``refinement.limit`` is solved again from ``y0`` with twice the steps, up to
+    ``refinement.max_steps_per_cycle``; one still above the limit there is ``too_stiff``.
+    Arguments as for :func:`solve_periodic` (``period`` (B,) in s). Each sample's result
+    depends on its own inputs only.
+    """
+    n = params.shape[0]
+    s = options.samples_per_cycle
+    state = np.empty((n, y0.shape[1]))
+    observed = np.empty((n, s + 1, n_observed))
+    cycles = np.zeros(n, dtype=np.int64)
+    converged = np.zeros(n, dtype=bool)
+    finite = np.zeros(n, dtype=bool)
+    residual = np.full(n, np.inf)
+    steps_used = np.zeros(n, dtype=np.int64)
+    stiffness_step = np.full(n, np.nan)
+    imbalance = np.full(n, np.nan)
+    state_tolerance = np.full(n, options.tolerance)
+    pending = np.arange(n)
+    steps = options.steps_per_cycle
+    while pending.size:
+        run_options = replace(options, steps_per_cycle=steps)
+        sol, run_imbalance, run_tolerance = _solve_balanced(
+            rhs, observe, n_observed, y0[pending], params[pending], period[pending],
+            run_options, balance)
+        rate = np.max(sol.observed[:, :, refinement.rate_channel], axis=1)
+        product = rate * period[pending] / steps
+        state[pending] = sol.state
+        observed[pending] = sol.observed
+        cycles[pending] = sol.cycles
+        converged[pending] = sol.converged
+        finite[pending] = sol.finite
+        residual[pending] = sol.residual
+        steps_used[pending] = steps
+        stiffness_step[pending] = product
+        imbalance[pending] = run_imbalance
+        state_tolerance[pending] = run_tolerance
+        retry = ~sol.finite | ~sol.converged | ~(product <= refinement.limit)
+        if 2 * steps > refinement.max_steps_per_cycle:
+            break
+        pending = pending[retry]
+        steps *= 2
+    too_stiff = finite & ~(stiffness_step <= refinement.limit)
+    balanced = (np.ones(n, dtype=bool) if balance is None or balance.tolerance is None
+                else np.abs(imbalance) <= balance.tolerance)
+    return RefinedSolution(state, observed, cycles, converged, finite, residual, steps_used,
+                           stiffness_step, too_stiff, imbalance, balanced, state_tolerance)

@@ -26,8 +26,9 @@ from __future__ import annotations
 import cmath
 import math
 
-import numba
 import numpy as np
+
+from metacirc.models.jit import numba
 
 #: ``γL`` of the damped FFT: the periodic images of a signal are damped by ``e^{-25}``
 #: (about 1.4e-11 of the signal one period later).

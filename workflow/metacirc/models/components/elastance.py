@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from metacirc.models.jit import numba
 
 
 @numba.njit(cache=True)

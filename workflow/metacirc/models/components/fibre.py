@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from metacirc.models.jit import numba
 
 #: 1 kPa in mmHg.
 KPA_TO_MMHG = 7.50062

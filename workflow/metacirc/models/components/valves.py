@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from metacirc.models.jit import numba
 
 #: Open-valve resistance, mmHg·s/mL.
 VALVE_R_MIN = 0.0075

@@ -11,10 +11,7 @@ from __future__ import annotations
 
 import math
 
-import numba
-
-#: Blood density, g/cm³.
-BLOOD_DENSITY_G_CM3 = 1.06
+from metacirc.models.jit import numba
 
 #: 1 mmHg in dyn/cm² (CGS pressure).
 MMHG_IN_DYN_CM2 = 1333.22
@@ -63,18 +60,6 @@ def distensible_resistance(
     volume = max(volume_ref_ml + compliance * (p_mmhg - p_ref_mmhg), 0.01 * volume_ref_ml)
     ratio = volume_ref_ml / volume
     return resistance_ref * ratio * ratio
-
-
-def tube_resistance(diameter_cm: float, length_cm: float, viscosity_poise: float = 0.035) -> float:
-    """Poiseuille resistance (mmHg·s/mL) of a tube: R = 8μl/(πr⁴), CGS divided by 1333.22."""
-    radius = 0.5 * diameter_cm
-    return 8.0 * viscosity_poise * length_cm / (math.pi * radius**4) / MMHG_IN_DYN_CM2
-
-
-def tube_loss(diameter_cm: float, loss_coefficient: float) -> float:
-    """Convective loss K (mmHg·s²/mL²) of a tube: K = k·ρ/(2A²), A = πd²/4, CGS / 1333.22."""
-    area = math.pi * diameter_cm**2 / 4.0
-    return loss_coefficient * BLOOD_DENSITY_G_CM3 / (2.0 * area**2) / MMHG_IN_DYN_CM2
 
 
 @numba.njit(cache=True, inline="always")
