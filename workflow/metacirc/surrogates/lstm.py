@@ -5,10 +5,11 @@ The model inputs, scaled to [-1, 1], are embedded by a dense layer and repeated 
 1); one LSTM layer runs over them, and a dense head turns each step's hidden state into
 ``samples / steps`` consecutive signal samples. With the default ``steps = 25`` the
 recurrent layer runs over an eighth of the 200 samples (8 samples per step), which is what
-makes the LSTM trainable on a CPU at
-every training size of the sweep (TensorFlow's CPU LSTM costs per step, not per sample).
-The signal is standardised with one common scale (its early samples are zero for every
-sample), the loss is the mean squared error, training as for the dense networks
+makes the LSTM trainable on a CPU at every training size of the sweep (a CPU LSTM costs
+per step, not per sample: a recurrent step is a dozen small sequential ops). The network
+(:class:`FewToSequence`) evaluates its layer graph by a shorter route. The signal is
+standardised with one common scale (its early samples are zero for every sample), the
+loss is the mean squared error, training as for the dense networks
 (:mod:`metacirc.surrogates.training`).
 """
 
@@ -25,15 +26,63 @@ from metacirc.surrogates.base import SurrogateInputError
 from metacirc.surrogates.files import reading
 from metacirc.surrogates.nn import NeuralNetworkSurrogate
 from metacirc.surrogates.scaling import OutputScaler
-from metacirc.surrogates.tensorflow_setup import configure_tensorflow, keras
+from metacirc.surrogates.tensorflow_setup import configure_tensorflow, keras, tf
 
 WEIGHTS_FILE = "network.weights.h5"
 SCALER_FILE = "output_scaler.npz"
 
 
+class FewToSequence(keras.Model):
+    """The few-to-sequence network, whose :meth:`call` takes a shorter route to the same
+    function as its layer graph.
+
+    The layer graph (inputs -> ``embedding`` -> ``repeated`` and ``position`` ->
+    ``sequence`` -> ``lstm`` -> ``head`` -> ``samples`` -> ``signal``) holds the weights
+    and fixes the saved weights file (a file saved before this class loads into it). The
+    LSTM's input at step ``t`` is the embedding ``e`` and the ramp value ``r_t``, so its
+    input projection ``[e, r_t] W + b`` is ``(e W_e + b) + r_t w_r``: one ``(B, units)``
+    product for all steps instead of a ``(B, units + 1)`` product at every step. The
+    recurrence is unrolled (the steps are few) rather than run by Keras' generic RNN loop,
+    and the head runs on ``(B * steps, units)`` rows (one matrix product, whose kernel
+    gradient is one product too, where on ``(B, steps, units)`` it is a batched product
+    summed over the batch). Keras' LSTM cell otherwise (gates i, f, c, o; its activations;
+    zero initial state): it agrees with the layer graph to float rounding (about 1e-7).
+    A training step at batch 512 (25 steps, 32 units) costs about 18 ms of CPU against
+    24 ms through the layer graph; tracing it costs about 1 s more (once per sweep).
+    """
+
+    def call(self, inputs: tf.Tensor, training: bool | None = None) -> tf.Tensor:
+        """Signal (B, samples) of scaled inputs (B, d)."""
+        cell = self.get_layer("lstm").cell
+        steps = self.get_layer("repeated").n
+        units = cell.units
+        embedded = self.get_layer("embedding")(inputs)
+        kernel = cell.kernel
+        ramp = tf.constant(np.linspace(-1.0, 1.0, steps, dtype="float32")[:, None, None])
+        # (steps, B, 4 units): every step's input projection and bias, unstacked in one op
+        projected = tf.unstack(
+            (tf.matmul(embedded, kernel[:units]) + cell.bias)[None] + ramp * kernel[units]
+        )
+        sigmoid, tanh = cell.recurrent_activation, cell.activation
+        states = []
+        hidden = carry = None  # zero initial state: step 0 has no recurrent or forget term
+        for z in projected:
+            if hidden is not None:
+                z = z + tf.matmul(hidden, cell.recurrent_kernel)
+            gate_in, gate_forget, candidate, gate_out = tf.split(z, 4, axis=-1)
+            update = sigmoid(gate_in) * tanh(candidate)
+            carry = update if carry is None else sigmoid(gate_forget) * carry + update
+            hidden = sigmoid(gate_out) * tanh(carry)
+            states.append(hidden)
+        states = tf.stack(states, axis=1)
+        sequence = tf.reshape(states, (-1, units))
+        samples = self.get_layer("samples")(self.get_layer("head")(sequence))
+        return tf.reshape(samples, (-1, steps * samples.shape[-1]))
+
+
 def few_to_sequence_network(
     n_inputs: int, n_samples: int, steps: int, units: int, head: int
-) -> keras.Model:
+) -> FewToSequence:
     """Inputs (B, d) -> signal (B, n_samples) through one LSTM over ``steps`` steps."""
     if n_samples % steps:
         divisors = [k for k in range(1, n_samples + 1) if n_samples % k == 0]
@@ -58,7 +107,7 @@ def few_to_sequence_network(
     hidden = keras.layers.Dense(head, activation="silu", name="head")(hidden)
     samples = keras.layers.Dense(per_step, name="samples")(hidden)
     signal = keras.layers.Reshape((n_samples,), name="signal")(samples)
-    return keras.Model(inputs, signal, name="few_to_sequence")
+    return FewToSequence(inputs, signal, name="few_to_sequence")
 
 
 class LstmSurrogate(NeuralNetworkSurrogate):
@@ -66,6 +115,7 @@ class LstmSurrogate(NeuralNetworkSurrogate):
     differentiable forward map as for the dense networks)."""
 
     method = "lstm"
+    _architecture_settings = ("steps", "units", "dense_head")
 
     # Fitted as the dense network (NeuralNetworkSurrogate._fit) with this network, the
     # signal's samples scaled together and not logged.

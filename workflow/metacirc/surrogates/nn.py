@@ -17,6 +17,7 @@ so that the same fit saves the same bytes.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +75,9 @@ class NeuralNetworkSurrogate(Surrogate):
     """A multilayer perceptron from the model inputs to every output column at once."""
 
     method = "nn"
+    #: the settings that shape the network (:meth:`_network`): with the input and output
+    #: counts, the key under which fits of one architecture share their compiled training
+    _architecture_settings: tuple[str, ...] = ("hidden_layers", "activation")
 
     def _fit(self, x: np.ndarray, y: np.ndarray) -> None:
         configure_tensorflow(self.threads)
@@ -81,13 +85,17 @@ class NeuralNetworkSurrogate(Surrogate):
         self.output_scaler = OutputScaler.fit(
             y, log_positive=self._log_outputs, common_scale=self.signal
         )
-        self.network = self._network(x.shape[1], y.shape[1])
+        n_inputs, n_outputs = x.shape[1], y.shape[1]
+        self.network = self._network(n_inputs, n_outputs)
+        key = (type(self).__name__, n_inputs, n_outputs,
+               *(json.dumps(self.settings[name]) for name in self._architecture_settings))
         report = train_network(
             self.network,
             self.input_scaler.transform(x),
             self.output_scaler.transform(y),
             self.settings,
             self.seed,
+            architecture=(key, lambda: self._network(n_inputs, n_outputs)),
         )
         self.info = {
             **report.as_dict(),
