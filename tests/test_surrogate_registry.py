@@ -4,8 +4,13 @@ check built on them, and the schema that follows the registry."""
 from __future__ import annotations
 
 import pytest
-import yaml
-from metacirc.config import SCHEMA_PATH, ConfigError, check_surrogates, validate_config
+from metacirc.config import (
+    SCHEMA_PATH,
+    ConfigError,
+    check_surrogates,
+    study_schema,
+    validate_config,
+)
 from metacirc.surrogates.registry import (
     METHODS,
     method_names,
@@ -85,7 +90,30 @@ def test_the_study_check_lists_every_problem_with_its_config_field():
 
 
 def test_the_schema_names_the_registered_methods():
-    schema = yaml.safe_load(SCHEMA_PATH.read_text())
+    schema = study_schema()  # the method lists are filled in from the registry
     surrogates = schema["properties"]["surrogates"]["properties"]
+    entry = schema["properties"]["models"]["additionalProperties"]["properties"]
     assert surrogates["methods"]["items"]["enum"] == method_names()
     assert surrogates["settings"]["propertyNames"]["enum"] == method_names()
+    assert entry["methods"]["items"]["enum"] == method_names()
+    schema_lines = SCHEMA_PATH.read_text().splitlines()  # the file keeps no list of its own
+    assert not any("enum:" in line and "nn_ensemble" in line for line in schema_lines)
+    with pytest.raises(ConfigError, match=r"surrogates\.methods\.0: 'kriging' is not one of"):
+        validate_config({"surrogates": {"methods": ["kriging"]}})
+
+
+def test_roles_name_registered_methods_and_choose_in_their_order():
+    from metacirc.surrogates.registry import ROLES, role_method
+
+    for name, role in ROLES.items():
+        assert set(role.prefer) <= set(method_names()), name
+        assert role.candidates(), f"no registered method serves role {name}"
+    assert role_method("uq", ["pce", "nn_paper", "nn"]) == "nn"  # the default network first
+    assert role_method("uq", ["pce", "nn_paper"]) == "nn_paper"
+    assert role_method("uq", ["pce", "gp"]) is None
+    assert role_method("signal", ["nn_signal", "lstm"]) == "nn_signal"  # the swept order
+    assert role_method("inverse_signal", ["nn", "lstm"]) == "lstm"
+    assert role_method("emulator_variance", ["nn", "gp"]) is None
+    assert role_method("ensemble_sobol", ["nn", "nn_ensemble"]) == "nn_ensemble"
+    with pytest.raises(ValueError, match="unknown method role"):
+        role_method("calibration", ["nn"])

@@ -204,6 +204,25 @@ def test_the_compiled_predictor_gives_the_ensemble_mean_and_calibrated_std(ensem
                                atol=1e-6)
 
 
+def test_the_ensemble_answers_the_optional_hooks_and_a_single_model_declines(ensemble):
+    # callers ask the Surrogate hooks, never probe attributes
+    x_test, _ = toy_table(50, seed=9)
+    assert ensemble.member_surrogates() == ensemble.members
+    assert ensemble.spread_calibration() is ensemble.calibration
+    np.testing.assert_allclose(ensemble.predict_raw_std(x_test),
+                               ensemble.predict_std(x_test, calibrated=False))
+    x = x_test[ensemble.input_names].to_numpy()
+    for predictor in (ensemble.batched_predictor(), ensemble.numpy_predictor()):
+        mean, std = predictor(x)
+        np.testing.assert_allclose(mean, ensemble.predict(x_test).to_numpy(), rtol=1e-4,
+                                   atol=1e-5)
+        np.testing.assert_allclose(std, ensemble.predict_std(x_test).to_numpy(), rtol=1e-3,
+                                   atol=1e-6)
+    member = ensemble.members[0]
+    assert member.member_surrogates() is None and member.spread_calibration() is None
+    assert member.batched_predictor() is None and member.numpy_predictor() is None
+
+
 def test_ensemble_sobol_interval_holds_the_analytic_ishigami_indices(ensemble):
     from metacirc.applications.uncertainty import ensemble_sensitivity
 

@@ -43,10 +43,14 @@ def user_entries(config: dict[str, Any] | None) -> list[str]:
 
 
 def study_schema(config: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The study schema with its model lists filled in from the catalog
-    (:data:`metacirc.models.catalog.CATALOG`): ``models.<name>.model`` is one of the
-    built-in models, ``morris.model`` one of them or a user-model entry of ``config``."""
+    """The study schema with its model and method lists filled in: from the catalog
+    (:data:`metacirc.models.catalog.CATALOG`), ``models.<name>.model`` is one of the
+    built-in models, ``morris.model`` one of them or a user-model entry of ``config``;
+    from the surrogate registry (:data:`metacirc.surrogates.registry.METHODS`),
+    ``models.<name>.methods``, ``surrogates.methods`` and the keys of
+    ``surrogates.settings`` are registered methods."""
     from metacirc.models.catalog import model_names
+    from metacirc.surrogates.registry import method_names
 
     schema = _schema()
     builtins = model_names()
@@ -54,6 +58,10 @@ def study_schema(config: dict[str, Any] | None = None) -> dict[str, Any]:
     entry["model"]["enum"] = builtins
     morris = schema["properties"]["morris"]["properties"]["model"]
     morris["enum"] = builtins + [k for k in user_entries(config) if k not in builtins]
+    surrogates = schema["properties"]["surrogates"]["properties"]
+    for node in (entry["methods"]["items"], surrogates["methods"]["items"],
+                 surrogates["settings"]["propertyNames"]):
+        node["enum"] = method_names()
     return schema
 
 

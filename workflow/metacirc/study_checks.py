@@ -45,22 +45,34 @@ def _space(config: dict[str, Any], key: str) -> ParameterSpace | None:
         return None
 
 
-def differentiable_methods(methods: list[str], targets: str | None = None) -> list[str]:
-    """The methods of ``methods`` whose fitted metamodel is differentiable (gives a
-    TensorFlow forward map), in order; ``targets`` (``"scalars"``, ``"signal"``) keeps only
-    the methods that predict those outputs."""
-    from metacirc.surrogates.registry import methods_serving
-
-    return methods_serving(methods, targets=targets, differentiable=True)
-
-
 def uq_method(config: dict[str, Any], key: str) -> str | None:
-    """The metamodel the patient UQ loads for study entry ``key``: ``nn`` where swept,
-    else the entry's first differentiable scalar method; None if it sweeps none."""
-    methods = differentiable_methods(surrogate_methods(config, key), targets="scalars")
-    if "nn" in methods:
-        return "nn"
-    return methods[0] if methods else None
+    """The metamodel the patient UQ loads for study entry ``key`` (the registry's role
+    ``uq``: ``nn`` where swept, else the entry's first differentiable scalar method);
+    None if it sweeps none."""
+    from metacirc.surrogates.registry import role_method
+
+    return role_method("uq", surrogate_methods(config, key))
+
+
+def posterior_emulator(config: dict[str, Any]) -> tuple[str, str | None]:
+    """The study entry and metamodel of the posterior's likelihood: the pre-intervention
+    entry's method with its own predictive variance (the registry's role
+    ``emulator_variance``) where swept and ``posterior.emulator_variance``, else its UQ
+    metamodel (:func:`uq_method`)."""
+    from metacirc.surrogates.registry import role_method
+
+    key = config["uq"]["pre_model"]
+    if config["posterior"]["emulator_variance"]:
+        method = role_method("emulator_variance", surrogate_methods(config, key))
+        if method is not None:
+            return key, method
+    return key, uq_method(config, key)
+
+
+def _inverse_role(space: ParameterSpace) -> str:
+    """The registry's role of the inverse check on a model: ``inverse_signal`` for a model
+    with a signal output (size > 1), else ``inverse_scalars``."""
+    return "inverse_signal" if any(o.size > 1 for o in space.outputs) else "inverse_scalars"
 
 
 def inverse_method(config: dict[str, Any], key: str) -> str | None:
@@ -68,12 +80,12 @@ def inverse_method(config: dict[str, Any], key: str) -> str | None:
     differentiable method that predicts the model's signal (an output of size > 1) or,
     for a model without one, its scalars; None when the entry sweeps none (common.smk's
     ``inverse_method`` calls this)."""
+    from metacirc.surrogates.registry import role_method
+
     space = _space(config, key)
     if space is None:
         return None
-    targets = "signal" if any(o.size > 1 for o in space.outputs) else "scalars"
-    methods = differentiable_methods(surrogate_methods(config, key), targets=targets)
-    return methods[0] if methods else None
+    return role_method(_inverse_role(space), surrogate_methods(config, key))
 
 
 def _bounds_text(parameter: Parameter) -> str:
@@ -144,13 +156,13 @@ def _uq_entry_problems(
     space = _space(config, key)
     if space is None:
         return [], None
-    from metacirc.surrogates.registry import method_names
+    from metacirc.surrogates.registry import ROLES
 
     if uq_method(config, key) is None:
         swept = surrogate_methods(config, key)
         why = "surrogates.enabled is false" if not config["surrogates"]["enabled"] else (
             f"its methods are {swept}")
-        scalar_networks = differentiable_methods(method_names(), targets="scalars")
+        scalar_networks = ROLES["uq"].candidates()
         return [f"{where} sweeps no differentiable metamodel of its scalar outputs ({why}); "
                 f"the UQ solves its inverse problems through one, so give entry {key} one of "
                 f"{scalar_networks} (models.{key}.methods or surrogates.methods)"], space
@@ -321,10 +333,15 @@ def inverse_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
         elif key not in entries:
             warnings.append(f"{where} has enabled: false; its inverse check is skipped")
         elif key not in running:
+            from metacirc.surrogates.registry import ROLES
+
             space = _space(config, key)
-            signal = space is not None and any(o.size > 1 for o in space.outputs)
-            needs = ("a differentiable signal metamodel such as lstm or nn_signal (its model "
-                     "has a signal output)") if signal else "a differentiable metamodel such as nn"
+            signal = space is not None and _inverse_role(space) == "inverse_signal"
+            role = ROLES["inverse_signal" if signal else "inverse_scalars"]
+            such_as = " or ".join(role.candidates())
+            needs = (f"a differentiable signal metamodel such as {such_as} (its model has a "
+                     f"signal output)") if signal else (
+                f"a differentiable metamodel such as {such_as}")
             swept = surrogate_methods(config, key)
             why = "surrogates.enabled is false" if not config["surrogates"]["enabled"] else (
                 f"it sweeps {swept}")

@@ -7,6 +7,8 @@ from types import SimpleNamespace
 
 from metacirc.cluster_resources import ResourceTable, growing
 from metacirc.models.user.spec import simulator_warnings
+from metacirc.surrogates.registry import role_method
+from metacirc import study_checks
 from metacirc.study_checks import check_applications, uq_method
 from metacirc.config import (
     ConfigError,
@@ -200,26 +202,17 @@ def assessment_targets(model):
 UQ = CONFIG["uq"]  # checked by check_applications above
 
 
-def has_method(model, method):
-    """Whether the entry sweeps ``method`` (one of the methods that apply to its model)."""
-    return method in SWEPT_METHODS.get(model, [])
-
-
-def first_serving(model, **capabilities):
-    """The first of the entry's swept methods with ``capabilities`` (see
-    metacirc.surrogates.registry.methods_serving), or None."""
-    from metacirc.surrogates.registry import methods_serving
-
-    return next(iter(methods_serving(SWEPT_METHODS.get(model, []), **capabilities)), None)
+def role_of(model, role):
+    """The entry's swept method that serves ``role`` (metacirc.surrogates.registry.ROLES),
+    or None."""
+    return role_method(role, SWEPT_METHODS.get(model, []))
 
 
 def signal_method(model):
     """The signal metamodel of a model: its first swept method that predicts the signal
     and is differentiable (lstm before nn_signal in the default order), else any method
-    that predicts the signal."""
-    return first_serving(model, targets="signal", differentiable=True) or first_serving(
-        model, targets="signal"
-    )
+    that predicts the signal (the registry's role ``signal``)."""
+    return role_of(model, "signal")
 
 
 def sensitivity_surrogates(wildcards):
@@ -255,11 +248,12 @@ def sensitivity_params(wildcards):
     }
 
 
+@functools.cache
 def inverse_method(model):
     """The metamodel of the inverse check: the first swept differentiable method that
-    predicts the model's signal (a model with an output of size > 1) or its scalars."""
-    targets = "signal" if model_has_signal(model) else "scalars"
-    return first_serving(model, targets=targets, differentiable=True)
+    predicts the model's signal (a model with an output of size > 1) or its scalars
+    (metacirc.study_checks.inverse_method, once per entry)."""
+    return study_checks.inverse_method(CONFIG, model)
 
 
 def uq_surrogate(role):
@@ -314,10 +308,10 @@ def uq_outputs():
     }
 
 
+@functools.cache
 def inverse_entries():
-    if not CONFIG["inverse"]["enabled"]:
-        return []
-    return [m for m in CONFIG["inverse"]["models"] if m in MODELS and inverse_method(m)]
+    """The entries whose inverse check runs (metacirc.study_checks.inverse_entries)."""
+    return study_checks.inverse_entries(CONFIG)
 
 
 #: scheduling priorities (Snakemake runs the ready job of highest priority first; it does

@@ -8,11 +8,10 @@ INVERSE_SOLVER = {k: CONFIG["inverse"][k]
 
 
 def posterior_emulator(wildcards):
-    """The likelihood's metamodel: the pre entry's nn_ensemble where swept and
-    posterior.emulator_variance, else the UQ's NN."""
-    if POSTERIOR["emulator_variance"] and has_method(UQ["pre_model"], "nn_ensemble"):
-        return f"results/{UQ['pre_model']}/surrogates/nn_ensemble"
-    return uq_surrogate("pre_model")(wildcards)
+    """The likelihood's metamodel (metacirc.study_checks.posterior_emulator): the pre
+    entry's ensemble where swept and posterior.emulator_variance, else the UQ's NN."""
+    entry, method = study_checks.posterior_emulator(CONFIG)
+    return f"results/{entry}/surrogates/{method}"
 
 
 def posterior_report(name, caption, category, label):

@@ -45,7 +45,7 @@ rule ensemble_sensitivity:
     input:
         sobol="results/{model}/sensitivity/sobol.csv",
         blocks="results/{model}/sensitivity/blocks.json",
-        ensemble="results/{model}/surrogates/nn_ensemble",
+        ensemble=ensemble_surrogate,
         space=space_file,
     output:
         table=report(
@@ -53,7 +53,7 @@ rule ensemble_sensitivity:
             caption=f"{CAPTIONS}/sobol_ensemble.rst",
             category="Emulator uncertainty",
             subcategory="{model}",
-            labels={"model": "{model}", "figure": "ensemble Sobol' (CSV)", "method": "nn_ensemble"},
+            labels=ensemble_labels("ensemble Sobol' (CSV)"),
         ),
         summary="results/{model}/sensitivity/ensemble.json",
         figure=report(
@@ -61,7 +61,7 @@ rule ensemble_sensitivity:
             caption=f"{CAPTIONS}/sobol_ensemble.rst",
             category="Emulator uncertainty",
             subcategory="{model}",
-            labels={"model": "{model}", "figure": "ensemble Sobol' vs 0D", "method": "nn_ensemble"},
+            labels=ensemble_labels("ensemble Sobol' vs 0D"),
         ),
         pdf="results/{model}/sensitivity/ensemble.pdf",
     params:

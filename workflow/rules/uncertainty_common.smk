@@ -19,12 +19,23 @@ def std_labels(figure):
                               "method": ", ".join(std_methods(wildcards.model))}
 
 
+def ensemble_surrogate(wildcards):
+    """The metamodel of the ensemble Sobol' study (the registry's role ``ensemble_sobol``)."""
+    return f"results/{wildcards.model}/surrogates/{role_of(wildcards.model, 'ensemble_sobol')}"
+
+
+def ensemble_labels(figure):
+    """Report labels of an ensemble Sobol' result: the entry, the ensemble, the figure."""
+    return lambda wildcards: {"model": wildcards.model, "figure": figure,
+                              "method": role_of(wildcards.model, "ensemble_sobol")}
+
+
 def ensemble_entries():
     """Entries whose ensemble Sobol' study runs: the NN ensemble swept, sensitivity on and
     a Saltelli design (the study checks the ensemble's intervals against its 0D indices)."""
     if not CONFIG["sensitivity"]["enabled"]:
         return []
-    return [model for model in MODELS if has_method(model, "nn_ensemble")
+    return [model for model in MODELS if role_of(model, "ensemble_sobol")
             and model_settings(CONFIG, model).is_saltelli]
 
 

@@ -114,21 +114,17 @@ def network_predictor(surrogate: Surrogate, columns: Sequence[str],
 def ensemble_predictor(surrogate: Surrogate, columns: Sequence[str],
                        backend: str = "numpy") -> Predictor:
     """Mean and calibrated predictive standard deviation of ``columns`` of a metamodel with
-    its own spread (``has_std``, e.g. ``nn_ensemble``): for an ensemble of dense networks
-    all members in one NumPy pass (``backend="numpy"``) or one compiled TensorFlow call,
-    else through the surrogate's tables."""
-    from metacirc.surrogates.numpy_forward import ensemble_forward, supports_numpy_forward
-
+    its own spread (``has_std``, e.g. ``nn_ensemble``): its NumPy forward pass where it has
+    one (:meth:`~metacirc.surrogates.base.Surrogate.numpy_predictor`, ``backend="numpy"``;
+    an ensemble of dense networks: all members at once), else its compiled call
+    (:meth:`~metacirc.surrogates.base.Surrogate.batched_predictor`), else through the
+    surrogate's tables."""
     _checked_backend(backend)
     names = surrogate.input_names
     index = [surrogate.output_names.index(c) for c in columns]
-    members = getattr(surrogate, "members", None)
-    if backend == "numpy" and members and all(supports_numpy_forward(m) for m in members):
-        compiled = ensemble_forward(surrogate, np.float32)
-    elif hasattr(surrogate, "compiled_predictor"):  # one TensorFlow call for all members
-        compiled = surrogate.compiled_predictor()
-    else:
-        compiled = None
+    compiled = surrogate.numpy_predictor(np.float32) if backend == "numpy" else None
+    if compiled is None:  # e.g. one TensorFlow call for all members
+        compiled = surrogate.batched_predictor()
     if compiled is not None:
 
         def predict_compiled(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

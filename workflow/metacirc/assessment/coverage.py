@@ -39,11 +39,7 @@ COLUMNS = ("method", "output", "level", "coverage_raw", "coverage_calibrated",
 def raw_spread(surrogate: Surrogate, X: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """Mean and the method's own (uncalibrated) standard deviation at ``X``, (n, m) each."""
     mean = surrogate.predict(X).to_numpy()
-    if getattr(surrogate, "calibration", None) is not None:  # nn_ensemble: the member spread
-        std = surrogate.predict_std(X, calibrated=False).to_numpy()
-    else:
-        std = surrogate.predict_std(X).to_numpy()
-    return mean, std
+    return mean, surrogate.predict_raw_std(X).to_numpy()
 
 
 def held_out_calibration(
@@ -51,7 +47,7 @@ def held_out_calibration(
 ) -> SpreadCalibration | None:
     """The calibration of ``surrogate``'s spread: its own stored one, else one fitted on
     the training rows after its first ``n_train`` (``None`` where there are none)."""
-    stored = getattr(surrogate, "calibration", None)
+    stored = surrogate.spread_calibration()
     if stored is not None:
         return stored
     rows = train.iloc[surrogate.n_train : surrogate.n_train + max_calibration]

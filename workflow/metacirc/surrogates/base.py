@@ -21,16 +21,23 @@ import json
 import time
 import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pandas as pd
 
 from metacirc.io import atomic_path
 from metacirc.surrogates.scaling import InputScaler
+
+if TYPE_CHECKING:
+    from metacirc.surrogates.calibration import SpreadCalibration
+
+#: A batched prediction at physical inputs ``(B, d)``: mean and standard deviation, each
+#: ``(B, m)`` in physical units (arrays, no tables).
+BatchedPredictor = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 SPEC_FILE = "surrogate.json"
 #: the fit time of a saved surrogate (apart from the spec, which stays byte-identical)
@@ -67,6 +74,11 @@ class Surrogate(ABC):
     Subclasses implement :meth:`_fit`, :meth:`_predict`, :meth:`_save_state` and
     :meth:`_load_state` on float arrays in the column order of ``input_names`` and
     ``output_names``; this class checks tables, converts them and times the calls.
+    Optional abilities are hooks with a default that says "not this method", which a
+    method overrides where it has the ability: ``has_std`` (with :meth:`_predict_std`),
+    :meth:`member_surrogates`, :meth:`spread_calibration`, :meth:`predict_raw_std`,
+    :meth:`batched_predictor` and :meth:`numpy_predictor`; callers ask these, never
+    probe attributes.
     ``settings`` are the method's own settings (already merged with its defaults);
     ``seed`` makes fitting deterministic; ``threads`` caps the threads the method uses.
     ``signal``: the outputs are the samples of one signal (an output of size > 1), which
@@ -156,6 +168,34 @@ class Surrogate(ABC):
         x = self._ready_input(X)
         std = np.asarray(self._predict_std(x), dtype=float).reshape(len(x), -1)
         return pd.DataFrame(std, columns=self.output_names, index=X.index)
+
+    # ------------------------------------------------------------------ optional abilities
+    def member_surrogates(self) -> list[Surrogate] | None:
+        """The fitted member surrogates of an ensemble method, or ``None`` for a method
+        that is one model."""
+        return None
+
+    def spread_calibration(self) -> SpreadCalibration | None:
+        """The calibration of the method's own spread that the fit holds (an ensemble's
+        split-conformal one on its held-out rows), or ``None`` where it keeps none."""
+        return None
+
+    def predict_raw_std(self, X: pd.DataFrame) -> pd.DataFrame:
+        """The method's own standard deviation before any calibration it holds
+        (physical units); by default :meth:`predict_std`."""
+        return self.predict_std(X)
+
+    def batched_predictor(self) -> BatchedPredictor | None:
+        """Mean and (calibrated) standard deviation in one compiled call, for a caller
+        that asks thousands of times (a sampler), or ``None`` where the method has none
+        and the caller goes through :meth:`predict` and :meth:`predict_std`."""
+        return None
+
+    def numpy_predictor(self, dtype: type = np.float64) -> BatchedPredictor | None:
+        """Mean and standard deviation in a NumPy forward pass computing in ``dtype``
+        (see :mod:`metacirc.surrogates.numpy_forward`), or ``None`` where the method has
+        none."""
+        return None
 
     def save(self, directory: str | Path) -> None:
         """Write the fitted surrogate to ``directory`` (its spec file is written last)."""

@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 
 from metacirc.io import atomic_path
-from metacirc.surrogates.base import Surrogate, SurrogateInputError
+from metacirc.surrogates.base import BatchedPredictor, Surrogate, SurrogateInputError
 from metacirc.surrogates.calibration import SpreadCalibration
 
 MEMBER_METHOD = "nn"
@@ -139,6 +139,31 @@ class EnsembleSurrogate(Surrogate):
         if calibrated:
             std = self._ready_calibration().calibrated_std(std)
         return pd.DataFrame(std, columns=self.output_names, index=X.index)
+
+    def predict_raw_std(self, X: pd.DataFrame) -> pd.DataFrame:
+        """The members' raw standard deviation (``ddof = 1``), before calibration."""
+        return self.predict_std(X, calibrated=False)
+
+    def member_surrogates(self) -> list[Surrogate] | None:
+        """The fitted ``nn`` members (``None`` before the fit)."""
+        return list(self.members) or None
+
+    def spread_calibration(self) -> SpreadCalibration | None:
+        """The split-conformal calibration of the members' spread (``None`` before the fit)."""
+        return self.calibration
+
+    def batched_predictor(self) -> BatchedPredictor | None:
+        """All members in one compiled TensorFlow call (:meth:`compiled_predictor`)."""
+        return self.compiled_predictor()
+
+    def numpy_predictor(self, dtype: type = np.float64) -> BatchedPredictor | None:
+        """All members in one NumPy pass (:func:`~metacirc.surrogates.numpy_forward.
+        ensemble_forward`) where every member is a plain dense network, else ``None``."""
+        from metacirc.surrogates.numpy_forward import ensemble_forward, supports_numpy_forward
+
+        if not self.members or not all(supports_numpy_forward(m) for m in self.members):
+            return None
+        return ensemble_forward(self, dtype)
 
     def predict_interval(
         self, X: pd.DataFrame, level: float, calibrated: bool = True
@@ -275,7 +300,7 @@ class EnsembleSurrogate(Surrogate):
             return [load_surrogate(Path(scratch) / str(k), self.threads)
                     for k in range(len(seeds))]  # fmt: skip
 
-    def compiled_predictor(self):  # -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    def compiled_predictor(self) -> BatchedPredictor:
         """Mean and calibrated standard deviation of every output at physical inputs
         ``(B, d)`` (arrays, physical units), all members in one compiled TensorFlow call:
         for a sampler that asks thousands of times (:meth:`predict` and

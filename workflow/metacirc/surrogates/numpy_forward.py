@@ -182,7 +182,7 @@ def ensemble_forward(surrogate: Surrogate, dtype: type = np.float64
     physical inputs ``(B, d)``, all members in one NumPy pass: the numbers of the
     ensemble's ``compiled_predictor`` (members' mean; their ``ddof = 1`` spread through
     the ensemble's split-conformal calibration; ``dtype``: see :class:`StackedNetworks`)."""
-    members = list(getattr(surrogate, "members", []))
+    members = surrogate.member_surrogates()
     if not members:
         raise RuntimeError(f"{surrogate.method}: the surrogate has not been fitted")
     stacked = stacked_networks(members, dtype)

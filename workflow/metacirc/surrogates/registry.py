@@ -6,7 +6,12 @@ signal (``targets``), gradient-based inverse problems and UQ (``differentiable``
 Sobol' indices read from its coefficients (``analytic_sobol``). A *preset* is a second
 name for a class with other defaults (``nn_paper`` is the ``nn`` class with the paper's
 64-32-32 ReLU network). The config check, the sweep, the rules and the plots read the
-methods, their capabilities and their settings from here, never a method's name.
+methods, their capabilities and their settings from here, never a method's name; the
+schema's lists of allowed methods are filled in from :func:`method_names`
+(:func:`metacirc.config.study_schema`). A *role* (:data:`ROLES`) says which swept method
+serves an application (the UQ, the inverse check, the posterior's emulator, the signal),
+in order of preference: the rules' helpers and the study checks both ask
+:func:`role_method`.
 """
 
 from __future__ import annotations
@@ -143,6 +148,7 @@ METHODS: dict[str, Method] = {}
 
 
 def register(method: Method) -> Method:
+    """Add ``method`` to :data:`METHODS` (a name registered twice is an error)."""
     if method.name in METHODS:
         raise ValueError(f"surrogate method {method.name!r} registered twice")
     METHODS[method.name] = method
@@ -150,6 +156,7 @@ def register(method: Method) -> Method:
 
 
 def method_names() -> list[str]:
+    """The registered method names, in registration order (the schema's allowed values)."""
     return list(METHODS)
 
 
@@ -184,6 +191,63 @@ def methods_serving(
             continue
         chosen.append(name)
     return chosen
+
+
+@dataclass(frozen=True)
+class Role:
+    """Which swept method serves one application, in order of preference.
+
+    ``prefer``: methods chosen first, in this order, where swept; then, for each
+    capability set of ``serving`` in turn (keywords of :func:`methods_serving`), the
+    first swept method that has it. Nothing swept that fits: no method (the application
+    does not run, or the caller falls back to another role).
+    """
+
+    description: str
+    prefer: tuple[str, ...] = ()
+    serving: tuple[Mapping[str, Any], ...] = ()
+
+    def candidates(self) -> list[str]:
+        """Every registered method that can serve the role, in the role's order."""
+        return self.order(method_names())
+
+    def order(self, methods: Sequence[str]) -> list[str]:
+        """The methods of ``methods`` that serve the role, the preferred one first."""
+        chosen = [name for name in self.prefer if name in methods]
+        for capabilities in self.serving:
+            chosen += [m for m in methods_serving(methods, **capabilities) if m not in chosen]
+        return chosen
+
+
+#: Role -> which method serves it. The rules (``workflow/rules/common.smk``) and the study
+#: checks (:mod:`metacirc.study_checks`) read the choice from here, never a method's name.
+ROLES: dict[str, Role] = {
+    "uq": Role("the patient UQ's metamodel of each entry (and the posterior's without "
+               "emulator variance): the default network where swept, else the first "
+               "differentiable scalar method",
+               prefer=("nn",), serving=({"targets": "scalars", "differentiable": True},)),
+    "emulator_variance": Role("the posterior's emulator with its own predictive variance: "
+                              "the NN ensemble (else the UQ's metamodel)",
+                              prefer=("nn_ensemble",)),
+    "ensemble_sobol": Role("the ensemble Sobol' study's metamodel (its members' indices)",
+                           prefer=("nn_ensemble",)),
+    "inverse_scalars": Role("the inverse check's metamodel of a model without a signal",
+                            serving=({"targets": "scalars", "differentiable": True},)),
+    "inverse_signal": Role("the inverse check's metamodel of a model with a signal",
+                           serving=({"targets": "signal", "differentiable": True},)),
+    "signal": Role("the signal metamodel of the assessment and the Sobol' study: the first "
+                   "differentiable signal method, else any signal method",
+                   serving=({"targets": "signal", "differentiable": True},
+                            {"targets": "signal"})),
+}
+
+
+def role_method(role: str, methods: Sequence[str]) -> str | None:
+    """The method of ``methods`` (an entry's swept methods) that serves ``role`` (a key
+    of :data:`ROLES`), or ``None`` where none does."""
+    if role not in ROLES:
+        raise ValueError(f"unknown method role {role!r}; roles are {sorted(ROLES)}")
+    return next(iter(ROLES[role].order(methods)), None)
 
 
 def methods_for(space: Any, methods: Sequence[str]) -> list[str]:
