@@ -130,7 +130,8 @@ def test_the_table_is_the_same_whatever_a_run_here_left_in_benchmarks_rules(tmp_
 
 def _measured_calls() -> dict[str, list[str]]:
     """``rule -> rules named by its measured(...) calls``, from workflow/rules/*.smk: calls
-    in the rule's block, and module-level ``NAME = measured("rule", ...)`` that it calls."""
+    in the rule's block, and module-level ``NAME = measured("rule", ...)`` that it calls or
+    hands on (e.g. to ``user_shard_request``)."""
     calls: dict[str, list[str]] = {}
     for smk in sorted((REPO / "workflow" / "rules").glob("*.smk")):
         text = smk.read_text()
@@ -138,7 +139,7 @@ def _measured_calls() -> dict[str, list[str]]:
         for block in re.split(r"^rule ", text, flags=re.MULTILINE)[1:]:
             rule = block.split(":", 1)[0]
             calls[rule] = re.findall(r'measured\("(\w+)"', block) + [
-                named[name] for name in re.findall(r"\b(\w+)\(", block) if name in named
+                named[name] for name in re.findall(r"\b(\w+)\b", block) if name in named
             ]
     return calls
 
