@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from metacirc.surrogates.tensorflow_setup import keras, tf
-from metacirc.surrogates.training import TrainingReport, validation_split
+from metacirc.surrogates.training import TrainingReport, training_plan, validation_split
 
 #: Adam's constants, those of ``keras.optimizers.Adam`` (what a member trained alone uses)
 BETA_1 = 0.9
@@ -105,16 +105,6 @@ def stacked_weights(networks: Sequence[keras.Model]) -> list[tuple[np.ndarray, n
         bias = np.stack([w[1][None, :] for w in weights]).astype(np.float32)
         stacked.append((kernel, bias))
     return stacked
-
-
-def training_plan(n: int, settings: dict[str, Any]) -> tuple[int, int, int]:
-    """``(batch, steps_per_epoch, epochs)`` of a fitting part of ``n`` samples, as
-    :func:`~metacirc.surrogates.training.train_network` plans them: the batch at most
-    the part, full batches, and at most ``max_steps`` optimiser steps."""
-    batch = int(min(settings["batch_size"], n))
-    steps_per_epoch = math.ceil(n / batch)
-    epochs = int(max(1, min(settings["epochs"], settings["max_steps"] // steps_per_epoch)))
-    return batch, steps_per_epoch, epochs
 
 
 def learning_rate(
