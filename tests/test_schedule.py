@@ -92,3 +92,9 @@ def test_cli_rejects_bad_cores_and_a_missing_log(tmp_path: Path):
         schedule.main(["--log", str(tmp_path / "x.log"), "--cores", "0"])
     with pytest.raises(FileNotFoundError, match="no Snakemake log"):
         schedule.newest_log(tmp_path)
+
+
+def test_the_newest_log_that_names_a_job_is_read(tmp_path: Path):
+    (tmp_path / "2026-12-18T100000.000000.snakemake.log").write_text(LOG)
+    (tmp_path / "2026-12-18T110000.000000.snakemake.log").write_text("Building DAG of jobs...\n")
+    assert schedule.newest_log(tmp_path).name.startswith("2026-12-18T100000")

@@ -234,11 +234,12 @@ def plot_schedule(jobs: list[Job], path: Path, cores: int) -> None:
 
 
 def newest_log(directory: Path = Path(".snakemake/log")) -> Path:
-    """The newest Snakemake log of a working directory."""
+    """The newest Snakemake log of a working directory that names a job (a ``--report``
+    or dry run logs none), else the newest log."""
     logs = sorted(directory.glob("*.snakemake.log"))
     if not logs:
         raise FileNotFoundError(f"no Snakemake log in {directory}: run the workflow first")
-    return logs[-1]
+    return next((log for log in reversed(logs) if parse_log(log.read_text())), logs[-1])
 
 
 def main(argv: list[str] | None = None) -> None:
