@@ -70,3 +70,9 @@ morris:                  # Morris screening of the full Model 2 parameter set
   variants: [post]
   trajectories: 20
   levels: 4
+
+# history_matching:      # on by default with uq: the PAH patient (uq.pre_model, uq.measurements),
+#   entry: my_model      # results/pah/history_matching/. Name another entry, a user model's
+#   measurements:        # included, with its own measured outputs (and fixed_inputs) to match
+#     mean_aortic_pressure: {value: 96.0, relative_error: 0.03}   # it instead:
+#                        # results/<entry>/history_matching/ (README, "History matching")

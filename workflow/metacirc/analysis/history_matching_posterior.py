@@ -14,11 +14,16 @@ of the shunt's outcomes on the 0D model.
   ArviZ's :func:`~metacirc.analysis.posterior.diagnostics_table`. The walkers start at NROY
   points resampled by their posterior weight (an approximate posterior sample, as the
   full-design posterior starts at the two-step Monte Carlo's estimates).
+* :func:`entry_problem`: the same for any study entry (a user model's included) from the
+  ``history_matching`` section's own ``measurements`` and ``fixed_inputs``.
 * :func:`shunt_predictive`: evenly spaced posterior draws with the shunt
   (``uq.intervention``) on the post-intervention 0D model and without it on the
   pre-intervention one; the outcomes by :func:`~metacirc.analysis.posterior.
   outcome_samples` (Qp:Qs, LV and RV output change in %) and their median and 5–95 %
   by :func:`~metacirc.analysis.posterior.outcome_comparison`.
+* :func:`output_predictive`: for an entry without an intervention, the posterior
+  predictive of the matched outputs themselves on the entry's 0D model, beside the
+  measurements.
 
 Units: inputs and outputs in their own units; the outcome changes in %.
 """
@@ -50,32 +55,48 @@ POSTERIOR_DEFAULTS: dict[str, Any] = {
 }  # fmt: skip
 
 
-def patient_problem(uq: dict[str, Any], space: Any, scale: float = 1.0
+def patient_problem(uq: dict[str, Any], space: Any, scale: float = 1.0, field: str = "uq"
                     ) -> tuple[MatchingProblem, dict[str, float]]:
     """The patient's :class:`MatchingProblem` and the inputs held fixed (name -> value).
 
-    ``uq``: the study's validated ``uq`` section; ``space``: the pre-intervention entry's
+    ``uq``: the study's validated ``uq`` section (or any mapping with its ``measurements``
+    and ``fixed_inputs``); ``space``: the matched entry's
     :class:`~metacirc.parameters.ParameterSpace` (``model.space``); ``scale``: ``σ_obs`` in
     half-widths of the uniform errors (1: the posterior's likelihood sd; ``1/√3``: the
-    uniform error's sd). A measurement that is no output of the entry, or a fixed input
-    that is no sampled input, is a ValueError naming the field.
+    uniform error's sd); ``field``: the config section the two keys come from. A
+    measurement that is no scalar output of the entry, or a fixed input that is no sampled
+    input, is a ValueError naming the field.
     """
-    outputs = {o.name for o in space.outputs}
+    outputs = {o.name for o in space.outputs if getattr(o, "size", 1) == 1}
     for name in uq["measurements"]:
         if name not in outputs:
-            raise ValueError(f"config field uq.measurements.{name}: not an output of "
+            raise ValueError(f"config field {field}.measurements.{name}: not an output of "
                              f"{space.name}; its outputs are {sorted(outputs)}")
     sampled = list(space.sampled_inputs)
     names = [p.name for p in sampled]
     for name in uq["fixed_inputs"]:
         if name not in names:
-            raise ValueError(f"config field uq.fixed_inputs.{name}: not a sampled input of "
-                             f"{space.name}; its sampled inputs are {names}")
+            raise ValueError(f"config field {field}.fixed_inputs.{name}: not a sampled input "
+                             f"of {space.name}; its sampled inputs are {names}")
     estimated = [p for p in sampled if p.name not in uq["fixed_inputs"]]
     problem = MatchingProblem.from_relative_errors(
         [p.name for p in estimated], [p.low for p in estimated], [p.high for p in estimated],
         uq["measurements"], scale)
     return problem, {k: float(v) for k, v in uq["fixed_inputs"].items()}
+
+
+def entry_problem(target: dict[str, Any], space: Any, scale: float = 1.0
+                  ) -> tuple[MatchingProblem, dict[str, float]]:
+    """The :class:`MatchingProblem` of any study entry and its inputs held fixed.
+
+    ``target``: ``measurements`` (output -> ``value`` in the output's unit and
+    ``relative_error``, the half-width of its uniform error relative to ``|value|``) and
+    ``fixed_inputs`` (sampled input -> value in its unit), as resolved from the
+    ``history_matching`` section (:func:`metacirc.applications.history_matching.
+    matching_target`); the other sampled inputs of ``space`` are estimated within their
+    bounds. Errors name ``history_matching.measurements`` / ``.fixed_inputs``.
+    """
+    return patient_problem(target, space, scale, field="history_matching")
 
 
 def half_widths(uq: dict[str, Any], problem: MatchingProblem) -> np.ndarray:
@@ -196,3 +217,76 @@ def shunt_predictive(
     samples["ok"] = ok
     summary = outcome_comparison({label: outcomes.loc[ok].reset_index(drop=True)})
     return ShuntPredictive(samples, summary, pre, post, seconds)
+
+
+@dataclass
+class OutputPredictive:
+    """What :func:`output_predictive` returns: ``samples`` (per draw: the estimated inputs,
+    the matched outputs of the 0D run in their units, ``status``, and ``nonimplausible``,
+    whether the run's own outputs are within ``threshold`` σ_obs of every measurement),
+    ``summary`` (one row per matched output: the measurement ``value``, its
+    ``observation_sd`` σ_obs and ``half_width`` h, the successful ``samples``, the
+    predictive ``median``, ``q05``, ``q95``, ``mean``, ``sd``, and ``covered``, whether the
+    measurement lies in [q05, q95]), ``nonimplausible_share`` (of the draws) and
+    ``seconds`` (the 0D runs')."""
+
+    samples: pd.DataFrame
+    summary: pd.DataFrame
+    nonimplausible_share: float
+    seconds: float
+
+
+def output_predictive(
+    draws: pd.DataFrame, model: Any, fixed: dict[str, float], problem: MatchingProblem,
+    half_width: np.ndarray, n: int, threshold: float = 3.0, discrepancy: float = 0.0,
+    first_id: int = 0,
+) -> OutputPredictive:
+    """The posterior predictive of the matched outputs on the entry's 0D model: ``n``
+    evenly spaced rows of ``draws`` (the estimated inputs) with ``fixed`` held, run by
+    ``model.simulate`` (a :class:`metacirc.models.base.Model`, a user model's included).
+
+    The predictive is of the 0D outputs ``f(x)``, without the measurement error: it says
+    where the model can be given the measurements, to set beside them (``half_width`` h:
+    the likelihood's measurement sd per output, :func:`half_widths`; ``threshold`` and
+    ``discrepancy``: the last wave's implausibility cut-off and model discrepancy, for the
+    ``nonimplausible`` column; ``first_id``: the sample id of the first run, the others
+    following).
+    """
+    from metacirc.analysis.history_matching import OK, implausibility, nroy_mask
+
+    if n < 2:
+        raise ValueError(f"config field history_matching.posterior.predictive_draws: {n} "
+                         "must be >= 2")
+    n = min(int(n), len(draws))
+    chosen = draws.iloc[np.linspace(0, len(draws) - 1, n).round().astype(int)]
+    chosen = chosen.reset_index(drop=True)
+    outputs = list(problem.output_names)
+    started = time.perf_counter()
+    ids = pd.RangeIndex(first_id, first_id + n)
+    simulated = model.simulate(chosen.set_axis(ids).assign(**fixed)).reset_index(drop=True)
+    seconds = time.perf_counter() - started
+    ok = (simulated["status"].astype(str) == OK).to_numpy()
+    values = simulated[outputs].to_numpy(float)
+    scores = implausibility(problem.observed, values, 0.0, problem.observation_sd,
+                            discrepancy * np.abs(problem.observed))
+    scores[~ok] = np.inf
+    inside = nroy_mask(scores, threshold, "max")
+    samples = pd.concat([chosen, simulated[outputs]], axis=1)
+    samples["status"] = simulated["status"].astype(str).to_numpy()
+    samples["nonimplausible"] = inside
+    rows = []
+    for k, name in enumerate(outputs):
+        good = values[ok, k]
+        good = good[np.isfinite(good)]
+        q05, median, q95 = (np.quantile(good, [0.05, 0.5, 0.95]) if len(good)
+                            else (np.nan, np.nan, np.nan))
+        rows.append({
+            "output": name, "value": float(problem.observed[k]),
+            "observation_sd": float(problem.observation_sd[k]),
+            "half_width": float(half_width[k]), "samples": len(good),
+            "median": float(median), "q05": float(q05), "q95": float(q95),
+            "mean": float(np.mean(good)) if len(good) else np.nan,
+            "sd": float(np.std(good, ddof=1)) if len(good) > 1 else np.nan,
+            "covered": bool(q05 <= problem.observed[k] <= q95) if len(good) else False,
+        })
+    return OutputPredictive(samples, pd.DataFrame(rows), float(np.mean(inside)), seconds)

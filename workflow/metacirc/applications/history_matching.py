@@ -1,14 +1,21 @@
-"""History matching of the PAH patient, then the patient's posterior on the last wave's
-emulator and its predictive of the shunt on the 0D model (rule ``history_matching``).
+"""History matching of a study entry to its measurements (rule ``history_matching``): the
+PAH patient by default, then the patient's posterior on the last wave's emulator and its
+predictive of the shunt on the 0D model; or any other entry, a user model's included.
 
-Waves of 0D runs of the pre-intervention entry (``uq.pre_model``) shrink the prior box to
-the space not ruled out yet (NROY) by the measurements ``uq.measurements``
-(:mod:`metacirc.analysis.history_matching`); the posterior of the estimated inputs on the
-last wave's emulator and its predictive of the shunt (``uq.intervention``) on the 0D models
-come from :mod:`metacirc.analysis.history_matching_posterior`. The 0D runs are spent where
-the patient can be: a few hundred in all, against the full design's thousands. The waves run
-in this one job, on the job's threads, since each wave needs the one before it and the
-built-in models run a wave in about a second.
+The section names its target (:func:`matching_target`): ``history_matching.entry`` with
+its own ``measurements`` and optional ``fixed_inputs``; without ``entry`` it is the PAH
+patient of the ``uq`` section (``uq.pre_model``, ``uq.measurements``, ``uq.fixed_inputs``,
+results under ``results/<uq.post_model>/history_matching/``). Waves of 0D runs of the
+target entry shrink the prior box to the space not ruled out yet (NROY) by the
+measurements (:mod:`metacirc.analysis.history_matching`); the posterior of the estimated
+inputs on the last wave's emulator comes from
+:mod:`metacirc.analysis.history_matching_posterior`. For the patient its predictive is the
+shunt's (``uq.intervention``) on the 0D models (:func:`match_patient`); an entry without an
+intervention gets the posterior predictive of its matched outputs on its own 0D model
+(:func:`match_entry`, results under ``results/<entry>/history_matching/``). The 0D runs are
+spent where the measurements can be: a few hundred in all, against the full design's
+thousands. The waves run in this one job, on the job's threads, since each wave needs the
+one before it (a user model's samples run side by side on the job's threads).
 """
 
 from __future__ import annotations
@@ -23,20 +30,91 @@ import pandas as pd
 from metacirc.analysis.history_matching import HistoryMatchingSettings, history_match
 from metacirc.analysis.history_matching_posterior import (
     emulator_posterior,
+    entry_problem,
     half_widths,
+    output_predictive,
     patient_problem,
     shunt_predictive,
 )
 
 #: The method label of the history-matched posterior's predictive rows.
 LABEL = "history matching posterior (0D)"
+#: Keys of the ``history_matching`` section that name its target, not a setting of the waves.
+TARGET_KEYS = ("entry", "measurements", "fixed_inputs")
+#: Keys of the section that are no setting of the waves (:class:`HistoryMatchingSettings`).
+NOT_WAVE_KEYS = ("enabled", "posterior", *TARGET_KEYS)
+
+
+@dataclass(frozen=True)
+class MatchingTarget:
+    """What the ``history_matching`` section matches (:func:`matching_target`).
+
+    ``entry``: the study entry whose 0D model runs the waves; ``measurements``: output ->
+    ``{value, relative_error}`` (the output's unit; the half-width of the uniform error
+    relative to ``|value|``), None when the section gives none for an entry other than
+    ``uq.pre_model`` (:func:`metacirc.study_checks.history_matching_problems` reports it);
+    ``fixed_inputs``: sampled input -> value held (its unit); ``patient``: the PAH patient
+    of the ``uq`` section (the shunt predictive and the comparison with the full-design
+    posterior follow); ``runs``: whether the stage runs; ``folder``: its results folder;
+    ``label``: the name of its log and benchmark files (``patient`` or the entry);
+    ``measurements_field``, ``fixed_field``: the config fields the two come from
+    (``history_matching.measurements`` or ``uq.measurements``, and the same for
+    ``fixed_inputs``).
+    """
+
+    entry: str
+    measurements: dict[str, dict[str, float]] | None
+    fixed_inputs: dict[str, float]
+    patient: bool
+    runs: bool
+    folder: str
+    label: str
+    measurements_field: str
+    fixed_field: str
+
+    def as_dict(self) -> dict[str, Any]:
+        """The target's ``measurements`` and ``fixed_inputs`` (rule params of the stage)."""
+        return {"entry": self.entry, "measurements": self.measurements,
+                "fixed_inputs": self.fixed_inputs}
+
+
+def matching_target(config: dict[str, Any]) -> MatchingTarget:
+    """The target of a validated study's ``history_matching`` section.
+
+    ``entry`` defaults to ``uq.pre_model``; on that entry ``measurements`` and
+    ``fixed_inputs`` default to the ``uq`` section's (each on its own), elsewhere to none
+    and ``{}``. The
+    target is the PAH patient (``patient``) when it is ``uq.pre_model`` and the ``uq``
+    section is enabled; its results then stay in ``results/<uq.post_model>/history_matching``
+    (the default study's). Without ``entry`` the stage runs only with the ``uq`` section,
+    as before the section could name one.
+    """
+    section, uq = config["history_matching"], config["uq"]
+    entry = section.get("entry") or uq["pre_model"]
+    on_patient = entry == uq["pre_model"]
+    measurements = section.get("measurements") or (uq["measurements"] if on_patient else None)
+    fixed = section.get("fixed_inputs", uq["fixed_inputs"] if on_patient else {})
+    patient = on_patient and bool(uq["enabled"])
+    runs = bool(section["enabled"]) and ("entry" in section or bool(uq["enabled"]))
+    return MatchingTarget(
+        entry=entry, measurements=dict(measurements) if measurements is not None else None,
+        fixed_inputs={k: float(v) for k, v in fixed.items()}, patient=patient, runs=runs,
+        folder=(f"results/{uq['post_model']}/history_matching" if patient
+                else f"results/{entry}/history_matching"),
+        label="patient" if patient else entry,
+        measurements_field=("history_matching.measurements" if "measurements" in section
+                            or not on_patient else "uq.measurements"),
+        fixed_field=("history_matching.fixed_inputs" if "fixed_inputs" in section
+                     or not on_patient else "uq.fixed_inputs"))
 
 
 @dataclass
 class PatientMatching:
     """What the stage writes: every run, the waves, the posterior draws and diagnostics,
-    the predictive samples and their summary, the NROY points of the last wave and the
-    seconds of each part."""
+    the predictive samples and their summary (the shunt's outcomes for the patient, the
+    matched outputs for another entry), the NROY points of the last wave and the seconds of
+    each part (``predictive_nonimplausible``: for another entry, the share of the
+    predictive's 0D runs non-implausible on every output; NaN for the patient)."""
 
     runs: pd.DataFrame
     waves: pd.DataFrame
@@ -48,6 +126,7 @@ class PatientMatching:
     nroy: pd.DataFrame
     measurements: pd.DataFrame
     seconds: dict[str, float]
+    predictive_nonimplausible: float = float("nan")
 
 
 def match_patient(pre_model: Any, post_model: Any, uq: dict[str, Any],
@@ -89,6 +168,63 @@ def match_patient(pre_model: Any, post_model: Any, uq: dict[str, Any],
         seconds={"history_matching": matched_at - started, "posterior": sampled_at - matched_at,
                  "predictive": predictive.seconds,
                  "total": time.perf_counter() - started},
+    )
+
+
+def match_entry(model: Any, target: dict[str, Any], section: dict[str, Any],
+                posterior: dict[str, Any], seed: int, log: Any = None) -> PatientMatching:
+    """History-match study entry ``model`` (a :class:`metacirc.models.base.Model`, a user
+    model's included) to ``target`` (:meth:`MatchingTarget.as_dict`: its ``measurements``
+    and ``fixed_inputs``), in waves by ``section`` (the validated ``history_matching``
+    section less :data:`NOT_WAVE_KEYS`); sample the posterior on the last wave's emulator
+    (``posterior``: the ``posterior`` section with the matching's overrides) and run its
+    predictive of the matched outputs on ``model``.
+
+    Each wave's rows reach the simulator with sample ids that go on from the last wave's
+    (0 .. runs - 1 over all waves, then the predictive's), so a user model's scratch
+    files never share an id.
+    """
+    settings = HistoryMatchingSettings.from_dict({**section, "seed": seed})
+    problem, fixed = entry_problem(target, model.space, settings.observation_sd_scale)
+    outputs = list(problem.output_names)
+    simulated_so_far = [0]
+
+    def simulate(design: pd.DataFrame) -> pd.DataFrame:
+        first = simulated_so_far[0]
+        simulated_so_far[0] += len(design)
+        ids = pd.RangeIndex(first, first + len(design))
+        table = model.simulate(design.set_axis(ids).assign(**fixed))
+        return table[[*outputs, "status", "reason"]].reset_index(drop=True)
+
+    def progress(row: dict[str, Any]) -> None:
+        if log is not None:
+            log.info("wave %s: %s runs, NROY %.4g of the box, emulator sd / obs sd %s, "
+                     "0D runs non-implausible on every output %s", row["wave"], row["runs"],
+                     row["nroy_share"], row.get("sd_ratio"), row.get("nonimplausible_all_0d"))
+
+    started = time.perf_counter()
+    matched = history_match(simulate, problem, settings, progress=progress)
+    matched_at = time.perf_counter()
+    nroy = matched.final.nroy
+    widths = half_widths(target, problem)
+    found = emulator_posterior(matched.final.emulator, widths, posterior, seed=seed,
+                               nroy=nroy[list(problem.input_names)].to_numpy(float))
+    sampled_at = time.perf_counter()
+    last = int(matched.waves["wave"].iloc[-1])
+    predictive = output_predictive(found.draws, model, fixed, problem, widths,
+                                   posterior["predictive_draws"],
+                                   settings.threshold_of(last), settings.discrepancy,
+                                   first_id=simulated_so_far[0])
+    measurements = pd.DataFrame({"output": outputs, "value": problem.observed,
+                                 "observation_sd": problem.observation_sd})
+    return PatientMatching(
+        runs=matched.runs, waves=matched.waves, stop_reason=matched.stop_reason,
+        draws=found.draws, diagnostics=found.diagnostics, predictive=predictive.samples,
+        summary=predictive.summary, nroy=nroy, measurements=measurements,
+        seconds={"history_matching": matched_at - started, "posterior": sampled_at - matched_at,
+                 "predictive": predictive.seconds,
+                 "total": time.perf_counter() - started},
+        predictive_nonimplausible=predictive.nonimplausible_share,
     )
 
 

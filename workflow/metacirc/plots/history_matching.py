@@ -1,5 +1,6 @@
-"""Figures of the patient's history matching: the runs of each wave in the inputs the
-measurements pin down most, and each wave's 0D outputs against the measurements."""
+"""Figures of a history matching (the patient's or another entry's): the runs of each wave
+in the inputs the measurements pin down most, and each wave's 0D outputs against the
+measurements."""
 
 from __future__ import annotations
 
@@ -28,10 +29,22 @@ def most_constrained(runs: pd.DataFrame, inputs: list[str], bounds: dict[str, tu
 def plot_nroy_pairs(runs: pd.DataFrame, inputs: list[str], bounds: dict[str, tuple],
                     target: str | os.PathLike[str]) -> None:
     """Lower-triangle pairs of the most constrained inputs: every 0D run, coloured by its
-    wave, on the prior box (the NROY space shrinks wave by wave)."""
+    wave, on the prior box (the NROY space shrinks wave by wave). With one estimated input,
+    its runs against their wave."""
     chosen = most_constrained(runs, inputs, bounds)
     sns.set_theme(style="whitegrid", context="notebook")
     k = len(chosen)
+    if k == 1:
+        (name,) = chosen
+        fig, ax = plt.subplots(figsize=(5.0, 3.2))
+        ax.scatter(runs[name], runs["wave"], s=6, alpha=0.7, color="#4c72b0")
+        ax.set_xlim(bounds[name])
+        ax.set_xlabel(name.replace("_", " "))
+        ax.set_ylabel("wave")
+        ax.set_title("0D runs by wave on the prior range")
+        fig.tight_layout()
+        save_png_and_pdf(fig, target)
+        return
     fig, axes = plt.subplots(k - 1, k - 1, figsize=(3.0 * (k - 1), 3.0 * (k - 1)),
                              squeeze=False)
     waves = sorted(runs["wave"].unique())
