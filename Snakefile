@@ -44,6 +44,7 @@ include: "workflow/rules/morris.smk"
 include: "workflow/rules/uncertainty.smk"
 include: "workflow/rules/posterior.smk"
 include: "workflow/rules/history_matching.smk"
+include: "workflow/rules/design_efficiency.smk"
 
 
 # Light jobs run on the submitting machine, not as cluster jobs.

@@ -388,27 +388,133 @@ def check_applications(config: dict[str, Any]) -> list[str]:
     sensitivity, sensitivity_warnings = sensitivity_problems(config)
     inverse, inverse_warnings = inverse_problems(config)
     problems = (uq_problems(config) + sensitivity + inverse + posterior_problems(config)
-                + history_matching_problems(config))
+                + history_matching_problems(config) + design_efficiency_problems(config))
     if problems:
         raise ConfigError("invalid study configuration:\n  " + "\n  ".join(problems))
     return sensitivity_warnings + inverse_warnings
 
 
+def design_efficiency_problems(config: dict[str, Any]) -> list[str]:
+    """What in the ``efficiency`` section (runs against accuracy) cannot run, each naming
+    its config field: an entry that is no enabled study entry or has no independent test
+    set or no scalar output, the settings' relations (the adaptive wave 0 above the largest
+    size), the largest size beyond an entry's Saltelli design."""
+    from metacirc.design_efficiency import efficiency_entries, efficiency_problems
+    from metacirc.sampling import design_size
+
+    section = config["efficiency"]
+    if not section["enabled"]:
+        return []
+    where = "config field efficiency"
+    problems = efficiency_problems(section, where)
+    entries = efficiency_entries(config)
+    if not entries:
+        problems.append(f"{where}.models: empty, and no enabled study entry has an "
+                        f"independent test set (test_design); name the entries to compare")
+    running = enabled_models(config)
+    for key in entries:
+        if key not in running:
+            problems.append(f"{where}.models: {key!r} is no enabled study entry; they are "
+                            f"{running}")
+            continue
+        settings = model_settings(config, key)
+        if settings.test_design is None:
+            problems.append(f"{where}.models: {key!r} has no independent test set; give "
+                            f"models.{key}.test_design (runs: ...)")
+        space = load_parameter_space(space_file_of(config, key))
+        if not space.scalar_outputs:
+            problems.append(f"{where}.models: {key!r} has no scalar output to score")
+        runs = design_size(len(space.sampled_inputs), settings.base_samples,
+                           settings.second_order)
+        if "saltelli" in section["schemes"] and max(section["sizes"]) > runs:
+            problems.append(f"{where}.sizes: the largest, {max(section['sizes'])}, exceeds "
+                            f"the {runs} rows of the Saltelli design of {key!r} "
+                            f"(base_samples {settings.base_samples}); give smaller sizes, a "
+                            f"larger models.{key}.base_samples, or drop saltelli from "
+                            "efficiency.schemes")
+    return problems
+
+
 def history_matching_problems(config: dict[str, Any]) -> list[str]:
     """What in the ``history_matching`` section cannot run: its settings' relations (the
-    candidates below a wave, the burn-in past the steps, too few walkers), each naming its
-    config field."""
-    from metacirc.analysis.history_matching import HistoryMatchingSettings
+    candidates below a wave, the burn-in past the steps, too few walkers) and its target
+    (:func:`metacirc.applications.history_matching.matching_target`): an entry that is no
+    enabled study entry, an entry other than ``uq.pre_model`` without ``measurements``, a
+    measurement naming no scalar output of the entry (listing them) or with no error
+    (value 0), fixed inputs that are not sampled or lie outside their bounds, or that
+    leave nothing to estimate, a rule that needs more measurements than given; each
+    naming its config field."""
+    from metacirc.analysis.history_matching import RULES, HistoryMatchingSettings, _as_schedule
+    from metacirc.applications.history_matching import NOT_WAVE_KEYS, matching_target
 
     section = config["history_matching"]
     problems = []
     try:
         HistoryMatchingSettings.from_dict(
-            {k: v for k, v in section.items() if k not in ("enabled", "posterior")})
+            {k: v for k, v in section.items() if k not in NOT_WAVE_KEYS})
     except ValueError as error:
         problems.append(str(error))
-    return problems + _sampler_problems(config, section["posterior"], section["enabled"],
-                                        "history_matching.posterior")
+    target = matching_target(config)
+    own = "history_matching." in target.measurements_field + target.fixed_field
+    if not target.runs or (target.patient and not own):
+        # the patient's entry, measurements and fixed inputs are the uq section's, checked
+        # by uq_problems; the walkers against its estimated inputs by _sampler_problems
+        return problems + _sampler_problems(config, section["posterior"], section["enabled"],
+                                            "history_matching.posterior")
+    key = target.entry
+    where = f"config field history_matching.entry: {key!r}"
+    if key not in config["models"]:
+        return [*problems, f"{where} is not a study entry; the entries are "
+                           f"{list(config['models'])}"]
+    if key not in enabled_models(config):
+        return [*problems, f"{where} is a study entry with enabled: false; enable it or "
+                           f"match an enabled entry ({enabled_models(config)})"]
+    space = _space(config, key)
+    if space is None:
+        return problems  # check_models reports the file
+    outputs = [o.name for o in space.scalar_outputs]
+    measurements = target.measurements
+    if measurements is None:
+        problems.append(f"config field history_matching.measurements: missing; history "
+                        f"matching of study entry {key} (not uq.pre_model) needs its "
+                        f"measurements, output -> {{value, relative_error}}, among its "
+                        f"outputs {outputs}")
+        measurements = {}
+    field = target.measurements_field
+    for name, measured in measurements.items():
+        if name not in outputs:
+            problems.append(f"config field {field}.{name}: not an output of study entry "
+                            f"{key} (model {space.name}); its outputs are {outputs}")
+        elif float(measured["value"]) * float(measured["relative_error"]) == 0:
+            problems.append(f"config field {field}.{name}: value {measured['value']:g} with "
+                            f"relative_error {measured['relative_error']:g} gives an "
+                            f"observation sd of 0; allowed are a non-zero value and a "
+                            f"relative_error in (0, 1)")
+    fixed = target.fixed_inputs
+    problems += held_input_problems(target.fixed_field, fixed, space, key)
+    sampled = [p.name for p in space.sampled_inputs]
+    estimated = [name for name in sampled if name not in fixed]
+    if sampled and not estimated:
+        problems.append(f"config field {target.fixed_field}: holds every sampled input of "
+                        f"study entry {key} ({sampled}), so the history matching would "
+                        f"estimate nothing; leave at least one out")
+    if measurements:
+        for rule in dict.fromkeys(_as_schedule(section["rule"])):
+            if RULES.get(rule, 0) > len(measurements):
+                problems.append(f"config field history_matching.rule: {rule} needs at least "
+                                f"{RULES[rule]} measurements, {field} has "
+                                f"{len(measurements)}; allowed with them: "
+                                f"{[r for r, k in RULES.items() if k <= len(measurements)]}")
+    sampler = section["posterior"]
+    if sampler["burn_in"] >= sampler["steps"]:
+        problems.append(f"config field history_matching.posterior.burn_in: "
+                        f"{sampler['burn_in']} must be below history_matching.posterior.steps "
+                        f"({sampler['steps']})")
+    if estimated and sampler["walkers"] < 2 * len(estimated):
+        problems.append(f"config field history_matching.posterior.walkers: "
+                        f"{sampler['walkers']} is below twice the {len(estimated)} inputs the "
+                        f"posterior samples ({2 * len(estimated)}, emcee's minimum)")
+    return problems
 
 
 def _sampler_problems(config: dict[str, Any], sampler: dict[str, Any], enabled: bool,

@@ -400,4 +400,5 @@ def all_targets():
     targets += uncertainty_targets()  # workflow/rules/uncertainty.smk
     targets += posterior_targets()  # workflow/rules/posterior.smk
     targets += history_matching_targets()  # workflow/rules/history_matching.smk
+    targets += design_efficiency_targets()  # workflow/rules/design_efficiency.smk
     return targets + application_targets() + morris_targets()

@@ -673,17 +673,54 @@ properties:
     additionalProperties: false
     default: {}
     description: >
-      History matching of the PAH patient (the UQ's measurements, pre-intervention entry):
-      waves of 0D runs, each after the first drawn inside the space not ruled out yet (NROY)
-      by the implausibility I = |z - E[f(x)]| / sqrt(sd_obs^2 + sd_emu^2 + sd_disc^2) of a
-      GP emulator per measured output; then the patient's posterior (emcee) on the last
-      wave's emulator and its predictive of the shunt on the 0D model, beside the
-      full-design posterior. A few hundred 0D runs in all. Runs when `uq` is enabled
-      (workflow/metacirc/analysis/history_matching.py).
+      History matching of a study entry to its measurements: waves of 0D runs, each after
+      the first drawn inside the space not ruled out yet (NROY) by the implausibility
+      I = |z - E[f(x)]| / sqrt(sd_obs^2 + sd_emu^2 + sd_disc^2) of a GP emulator per
+      measured output; then the posterior (emcee) on the last wave's emulator and its
+      predictive on the 0D model. A few hundred 0D runs in all
+      (workflow/metacirc/analysis/history_matching.py). By default the PAH patient (the
+      UQ's measurements, pre-intervention entry; runs when `uq` is enabled): the predictive
+      is the shunt's, beside the full-design posterior, under results/<uq.post_model>/.
+      With `entry` another entry, a user model's included: the predictive of its matched
+      outputs, under results/<entry>/history_matching/.
     properties:
       enabled:
         type: boolean
         default: true
+      entry:
+        type: string
+        description: >
+          The study entry matched (an enabled entry of `models`, a user model's included);
+          default uq.pre_model, the PAH patient. With an entry other than uq.pre_model,
+          `measurements` is required and the stage runs whether or not `uq` is enabled.
+      measurements:
+        type: object
+        minProperties: 1
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          required: [value, relative_error]
+          properties:
+            value:
+              type: number
+              description: The measured value, in the output's unit (not 0).
+            relative_error:
+              type: number
+              exclusiveMinimum: 0
+              exclusiveMaximum: 1
+              description: >
+                Half-width of the measurement's uniform error relative to |value|
+                (sd_obs = observation_sd_scale x relative_error x |value|).
+        description: >
+          The measured scalar outputs of `entry`, output -> {value, relative_error}, in the
+          style of uq.measurements; default uq.measurements on uq.pre_model.
+      fixed_inputs:
+        type: object
+        additionalProperties:
+          type: number
+        description: >
+          Sampled inputs of `entry` held at a value inside their bounds (the others are
+          estimated); default uq.fixed_inputs on uq.pre_model, none elsewhere.
       initial_runs:
         type: integer
         minimum: 2
@@ -802,6 +839,82 @@ properties:
             type: integer
             minimum: 2
             default: 512
+  efficiency:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      Runs against accuracy (results/<entry>/design/efficiency.csv and .png): the test-set
+      lowest Q2 and worst p99 relative error of the study's NN (method nn, its
+      surrogates.settings) trained on the first n 0D runs of an adaptive design, of a
+      scrambled Sobol' design and of random rows of the entry's Saltelli design, for each
+      of `sizes` and `seeds` replicates (median and min-max), on the entry's independent
+      test set (workflow/metacirc/design_efficiency.py). Off by default: it spends its own
+      0D runs (about seeds x (2 x the largest size + the Saltelli rows drawn)) and
+      seeds x (3 x sizes) NN fits, in one job per entry.
+    properties:
+      enabled:
+        type: boolean
+        default: false
+      models:
+        type: array
+        items:
+          type: string
+        default: []
+        description: >
+          Study entries compared (each needs an independent test set, `test_design`);
+          empty: every enabled entry that has one.
+      sizes:
+        type: array
+        minItems: 1
+        items:
+          type: integer
+          minimum: 2
+        default: [250, 500, 1000, 2000]
+        description: 0D runs per design; the largest is the adaptive design's budget.
+      seeds:
+        type: integer
+        minimum: 1
+        default: 3
+        description: Replicates (designs, row draws and NN seeds), from the master seed.
+      schemes:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items:
+          enum: [saltelli, sobol, adaptive]
+        default: [saltelli, sobol, adaptive]
+        description: The designs compared.
+      sobol_sizes:
+        type: array
+        items:
+          type: integer
+          minimum: 2
+        default: []
+        description: Further sizes of the Sobol' design alone (a reference beyond the others).
+      initial:
+        type: integer
+        minimum: 2
+        default: 250
+        description: The adaptive design's wave 0 runs (a scrambled Sobol' design).
+      batch:
+        type: integer
+        minimum: 1
+        default: 250
+        description: The adaptive design's runs per later wave.
+      candidates:
+        type: integer
+        minimum: 1
+        default: 4096
+        description: Candidates scored per adaptive wave.
+      threads:
+        type: integer
+        minimum: 1
+        default: 1
+        description: >
+          Threads of the job's 0D runs (a user model's samples side by side, a built-in
+          model's batched solver); the NN fits and the adaptive proposals use one, so that
+          the result is the same bit for bit.
   identifiability:
     type: object
     additionalProperties: false
