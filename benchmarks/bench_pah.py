@@ -53,7 +53,7 @@ from workload import time_batched, timed_simulate
 
 #: The periodic settings before the flow-balance test (a balance tolerance of 1 never
 #: triggers the continuation).
-EARLIER_SETTINGS = {"tolerance": 1e-3, "flow_balance_tolerance": 1.0}
+EARLIER_SETTINGS = {"solver": {"tolerance": 1e-3, "flow_balance_tolerance": 1.0}}
 
 
 def full_values(model, rows: pd.DataFrame) -> dict[str, np.ndarray]:

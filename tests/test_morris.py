@@ -91,7 +91,8 @@ def test_trajectories_with_failed_runs_are_dropped():
     settings = MorrisSettings(trajectories=8, seed=0, parameters=FEW)
     result = None
     for max_cycles in range(3, 16):  # the first cap at which some, not all, runs fail
-        model = load_model("pah", options={"max_cycles": max_cycles, "max_steps_per_cycle": 600})
+        model = load_model("pah", options={"solver": {"max_cycles": max_cycles,
+                                                      "max_steps_per_cycle": 600}})
         try:
             candidate = morris_screening(model, settings)
         except ValueError:
@@ -111,7 +112,7 @@ def test_trajectories_with_failed_runs_are_dropped():
 
 
 def test_too_few_complete_trajectories_is_an_error():
-    model = load_model("pah", options={"max_cycles": 2, "max_steps_per_cycle": 600})
+    model = load_model("pah", options={"solver": {"max_cycles": 2, "max_steps_per_cycle": 600}})
     with pytest.raises(ValueError, match="at least 2 are needed"):
         morris_screening(model, MorrisSettings(trajectories=2, seed=0, parameters=FEW[:2]))
 

@@ -66,6 +66,10 @@ def test_numpy_forward_reproduces_the_keras_network(activation, data):
     tf_forward = nn.tensorflow_forward()(x_test.to_numpy()).numpy()
     assert_close_to_float32(forward(x_test.to_numpy()), tf_forward)
     assert supports_numpy_forward(nn)
+    for dtype in (np.float64, np.float32):  # the Surrogate hook: the same numbers, no spread
+        mean, std = nn.numpy_predictor(dtype)(x_test.to_numpy())
+        np.testing.assert_array_equal(mean, network_forward(nn, dtype)(x_test.to_numpy()))
+        assert std.shape == mean.shape and not std.any()
 
 
 def test_stacked_members_give_the_ensemble_mean_and_calibrated_spread(data):
@@ -115,7 +119,7 @@ def test_the_posterior_predictors_agree_across_backends(data):
 def test_unfitted_or_mismatched_networks_are_refused(data):
     (x, y), _ = data
     unfitted = build_surrogate("nn", BOUNDS, OUTPUTS, TINY, seed=1)
-    assert not supports_numpy_forward(unfitted)
+    assert unfitted.numpy_predictor() is None and not supports_numpy_forward(unfitted)
     with pytest.raises(TypeError, match="no fitted Keras network"):
         network_forward(unfitted)
     small = build_surrogate("nn", BOUNDS, OUTPUTS, {**TINY, "hidden_layers": [4]},
@@ -128,3 +132,22 @@ def test_unfitted_or_mismatched_networks_are_refused(data):
         stacked_networks([small], np.float16)
     with pytest.raises(ValueError, match=r"inputs must be \(B, 3\)"):
         network_forward(small)(np.zeros((2, 4)))
+    with pytest.raises(ValueError, match="dtype must be float64 or float32"):
+        small.numpy_predictor(np.float16)
+
+
+def test_a_network_of_other_layers_has_no_numpy_forward(data):
+    """A fitted nn whose network is not a plain Dense stack (as an lstm's is not) declines
+    the hook, and the forward passes that ask it refuse it by name."""
+    from metacirc.surrogates.tensorflow_setup import keras
+
+    (x, y), _ = data
+    nn = build_surrogate("nn", BOUNDS, OUTPUTS, {**TINY, "hidden_layers": [4]},
+                         seed=1).fit(x, y)  # fmt: skip
+    nn.network = keras.Sequential([keras.Input(shape=(3,)), keras.layers.Dense(4),
+                                   keras.layers.Dropout(0.1), keras.layers.Dense(3)])
+    assert nn.numpy_predictor() is None and not supports_numpy_forward(nn)
+    with pytest.raises(TypeError, match="nn: no fitted Keras network of plain Dense layers"):
+        network_forward(nn)
+    with pytest.raises(TypeError, match="no fitted Keras network"):
+        stacked_networks([nn])

@@ -171,9 +171,13 @@ def test_a_bad_value_is_reported_where_it_was_set(write_space):
         ("liver", {"solver": {"steps_per_cycle": 300}}, "solver.steps_per_cycle",
          "a multiple of samples_per_cycle (200)"),
         ("pah", {"shunt_origin": "aorta"}, "shunt_origin", "left_pa, main_pa"),
-        ("pah", {"max_cycles": 2.5}, "max_cycles", "an integer >= 1"),
-        ("pah", {"max_steps_per_cycle": 400}, "max_steps_per_cycle",
+        ("pah", {"solver": {"max_cycles": 2.5}}, "solver.max_cycles", "an integer >= 1"),
+        ("pah", {"solver": {"max_steps_per_cycle": 400}}, "solver.max_steps_per_cycle",
          "at least steps_per_cycle (600)"),
+        ("pah", {"solver": {"stiffness_limit": 0}}, "solver.stiffness_limit",
+         "a number > 0 (rate times step)"),
+        ("pah", {"solver": {"flow_balance_tolerance": -1e-4}}, "solver.flow_balance_tolerance",
+         "null (no flow-balance test) or a number > 0"),
         ("perfusion", {"dose_mg": "abc"}, "dose_mg", "a number > 0 (mg)"),
         ("perfusion", {"window_end_s": 300.0}, "window_end_s", "at most half of"),
         ("perfusion", {"window_start_s": 130.0}, "window_start_s", "below window_end_s"),
@@ -207,6 +211,54 @@ def test_the_liver_calibration_values_are_checked_where_present():
 def test_the_models_run_the_same_check_when_built():
     with pytest.raises(OptionError, match=r"perfusion options\.dose_mg: 'abc' is not allowed"):
         load_model("perfusion", options={"dose_mg": "abc"})
+
+
+def test_every_model_keeps_its_solver_settings_in_one_section():
+    """One layout: the periodic solver's settings of every closed-loop model are its
+    ``solver`` section, checked by the one solver check."""
+    for model in ("liver", "pah"):
+        solver = shipped_options(model)["solver"]
+        assert {"max_cycles", "tolerance", "steps_per_cycle", "samples_per_cycle",
+                "max_steps_per_cycle", "acceleration_window", "warmup_cycles"} <= set(solver)
+    assert not {"max_cycles", "tolerance", "stiffness_limit"} & set(shipped_options("pah"))
+
+
+def test_an_option_of_the_old_layout_names_its_new_key(write_space):
+    """pah's solver settings moved from the top level to ``solver:``: a study or a file
+    that still sets one there is told where it went, not just that the key is unknown."""
+    where = "config field models.pah.options"
+    with pytest.raises(OptionError) as error:
+        settle_options("pah", None, "config/models/pah.yaml",
+                       {"max_cycles": 80, "shunt_origin": "left_pa"}, where)
+    assert error.value.problems == [
+        f"{where}.max_cycles: this option has moved to {where}.solver.max_cycles; write "
+        "solver: {max_cycles: 80}"]
+    data = _shipped_data("pah")
+    data["options"]["flow_balance_tolerance"] = None
+    path = write_space(data, name="old_pah.yaml")
+    with pytest.raises(OptionError, match=rf"{path}: options\.flow_balance_tolerance: this "
+                       rf"option has moved to {path}: options\.solver\.flow_balance_tolerance"):
+        load_model("pah", space_file=path)
+    with pytest.raises(OptionError, match=r"pah options\.tolerance: this option has moved"):
+        load_model("pah", options={"tolerance": 1e-3})
+
+
+def test_a_model_settles_its_options_once(monkeypatch):
+    """load_model settles (completes and checks) the options; the model takes them."""
+    from metacirc.models import options as options_module
+
+    calls = []
+    settle = options_module.settle_options
+
+    def counted(model, *args, **kwargs):
+        calls.append(model)
+        return settle(model, *args, **kwargs)
+
+    monkeypatch.setattr(options_module, "settle_options", counted)
+    for model in sorted(CATALOG):
+        built = load_model(model)
+        assert built.options == shipped_options(model)
+    assert calls == sorted(CATALOG)
 
 
 # ------------------------------------------------------------------- the study, parse time

@@ -228,7 +228,7 @@ def test_batch_composition_does_not_change_results(post):
 
 
 def test_failed_samples_get_a_status_and_reason():
-    model = load_model("pah", options={"max_cycles": 2, "max_steps_per_cycle": 600})
+    model = load_model("pah", options={"solver": {"max_cycles": 2, "max_steps_per_cycle": 600}})
     result = model.simulate(design(model, 3, seed=41))
     assert (result["status"] == NOT_CONVERGED).all()
     assert result["reason"].str.contains("no periodic state after 2 beats").all()
@@ -238,7 +238,7 @@ def test_failed_samples_get_a_status_and_reason():
 def test_a_sample_still_too_stiff_at_the_step_cap_gets_its_own_status(post):
     """Above the stiffness limit at max_steps_per_cycle: ``too_stiff``, not ``ok``, with
     the fastest time constant and the steps per beat it would need."""
-    capped = load_model("pah", options={"max_steps_per_cycle": 600})
+    capped = load_model("pah", options={"solver": {"max_steps_per_cycle": 600}})
     defaults = {p.name: p.default for p in post.inputs}
     table = pd.DataFrame([defaults | STIFF, defaults])
     result = capped.simulate(table)
@@ -246,7 +246,7 @@ def test_a_sample_still_too_stiff_at_the_step_cap_gets_its_own_status(post):
     assert result.loc[0, list(pah.OUTPUT_NAMES)].isna().all()
     step_s = 60.0 / STIFF["heart_rate"] / 600
     tau_ms = 1e3 * step_s / result.loc[0, "stiffness_step"]
-    assert result.loc[0, "stiffness_step"] > capped.settings["stiffness_limit"]
+    assert result.loc[0, "stiffness_step"] > capped.settings["solver"]["stiffness_limit"]
     assert f"time constant {tau_ms:.3g} ms" in result.loc[0, "reason"]
     assert "1200 steps per beat" in result.loc[0, "reason"]
     # With the shipped cap the same sample is refined and ok.
@@ -301,14 +301,14 @@ def test_flow_imbalance_is_the_beats_mean_flow_balance(post):
 def test_flow_balance_continues_what_the_state_test_let_through():
     """At the old state tolerance (1e-3) some samples pass the state test with Qp:Qs off 1
     by more than 1e-4; the balance test continues those (and only those) to 1e-4."""
-    loose = load_model("pah", variant="pre", options={"tolerance": 1e-3})
+    loose = load_model("pah", variant="pre", options={"solver": {"tolerance": 1e-3}})
     values = full_values(loose, design(loose, 30, seed=54))
-    no_test = {"tolerance": 1e-3, "flow_balance_tolerance": None}
+    no_test = {"solver": {"tolerance": 1e-3, "flow_balance_tolerance": None}}
     unchecked = load_model("pah", variant="pre", options=no_test).solve(values)
     checked = loose.solve(values)
-    missed = np.abs(unchecked.flow_imbalance) > 1e-4
+    missed = np.abs(unchecked.imbalance) > 1e-4
     assert missed.any() and not missed.all()
-    assert checked.balanced.all() and np.abs(checked.flow_imbalance).max() <= 1e-4
+    assert checked.balanced.all() and np.abs(checked.imbalance).max() <= 1e-4
     assert (checked.state_tolerance[missed] < 1e-3).all()
     assert (checked.state_tolerance[~missed] == 1e-3).all()
     assert (checked.cycles[missed] > unchecked.cycles[missed]).all()
@@ -321,7 +321,8 @@ def test_flow_balance_continues_what_the_state_test_let_through():
 
 
 def test_unbalanced_flows_after_the_continuation_are_not_converged():
-    strict = load_model("pah", variant="pre", options={"flow_balance_tolerance": 1e-14})
+    strict = load_model("pah", variant="pre",
+                        options={"solver": {"flow_balance_tolerance": 1e-14}})
     result = strict.simulate(design(strict, 2, seed=55))
     assert (result["status"] == NOT_CONVERGED).all(), result["reason"].tolist()
     assert result["reason"].str.contains("mean flows of the final beat do not balance").all()
@@ -367,7 +368,8 @@ def test_shunt_origin_option(post):
 
 def test_pre_intervention_model_reaches_the_patient():
     """Bounded least squares of the ten inputs brings the 0D model within the errors."""
-    strict = load_model("pah", variant="pre", options={"tolerance": 1e-6, "max_cycles": 200})
+    strict = load_model("pah", variant="pre",
+                        options={"solver": {"tolerance": 1e-6, "max_cycles": 200}})
     inputs = strict.sampled_inputs
     low = np.array([p.low for p in inputs])
     high = np.array([p.high for p in inputs])

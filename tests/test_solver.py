@@ -38,9 +38,11 @@ from metacirc.models.components.vessels import (
     resistance_flow,
 )
 from metacirc.models.solver import (
+    BalanceContinuation,
     Drive,
     MeanCalibration,
     PeriodicOptions,
+    StepRefinement,
     model_function,
     solve_periodic,
     steps_for_time_constant,
@@ -237,6 +239,10 @@ def test_bad_arguments_are_errors():
         solve_periodic(lambda t, y, p, d: None, toy_observe, 2, y0, params, period)
     with pytest.raises(ValueError, match="multiple"):
         PeriodicOptions(steps_per_cycle=300, samples_per_cycle=200)
+    with pytest.raises(ValueError, match=r"StepRefinement: solver\.stiffness_limit = 0\.0"):
+        StepRefinement(0, 0.0, 600)
+    with pytest.raises(ValueError, match=r"BalanceContinuation: solver\.flow_balance_tolerance"):
+        BalanceContinuation(lambda observed, period: period, -1e-4)
     with pytest.raises(ValueError, match="batch sizes"):
         solve_periodic(toy_rhs, toy_observe, 2, y0, params, np.ones(2))
     with pytest.raises(ValueError, match="multiples"):

@@ -204,7 +204,7 @@ def test_the_compiled_predictor_gives_the_ensemble_mean_and_calibrated_std(ensem
                                atol=1e-6)
 
 
-def test_the_ensemble_answers_the_optional_hooks_and_a_single_model_declines(ensemble):
+def test_the_ensemble_answers_the_optional_hooks_and_a_member_only_its_numpy_pass(ensemble):
     # callers ask the Surrogate hooks, never probe attributes
     x_test, _ = toy_table(50, seed=9)
     assert ensemble.member_surrogates() == ensemble.members
@@ -220,7 +220,10 @@ def test_the_ensemble_answers_the_optional_hooks_and_a_single_model_declines(ens
                                    atol=1e-6)
     member = ensemble.members[0]
     assert member.member_surrogates() is None and member.spread_calibration() is None
-    assert member.batched_predictor() is None and member.numpy_predictor() is None
+    assert member.batched_predictor() is None
+    mean, std = member.numpy_predictor()(x)  # one network: its NumPy pass, no spread
+    np.testing.assert_allclose(mean, member.predict(x_test).to_numpy(), rtol=1e-4, atol=1e-5)
+    assert not std.any()
 
 
 def test_ensemble_sobol_interval_holds_the_analytic_ishigami_indices(ensemble):

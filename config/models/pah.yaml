@@ -536,22 +536,27 @@ options:
   # shunt leaves the left PA upstream of its outlet Windkessel. left_pa: the left PA bed
   # compliance, downstream of Rp (the shunt then sees the bed pressure, a few mmHg lower).
   shunt_origin: main_pa
-  # Periodic solver (metacirc.models.solver.PeriodicOptions): beats at most, relative
-  # tolerance of the periodic state, RK4 steps per beat, output grid points per beat.
+  # Periodic solver (workflow/metacirc/models/solver.py), the layout of every model's
+  # solver section: beats at most, relative tolerance of the periodic state, RK4 steps per
+  # beat, output grid points per beat, Anderson memory and plain warm-up beats.
   # tolerance 1e-4 (1e-3 left Qp:Qs up to 2e-3 off 1 without a shunt; 1e-4 costs about
   # one beat more per run, see benchmarks/results/bench_pah.json).
-  max_cycles: 60
-  tolerance: 1.0e-4
-  steps_per_cycle: 600
-  samples_per_cycle: 200
-  # Per-sample step refinement (pah.solve): a sample whose estimated fastest valve-coupled
-  # rate times the step exceeds stiffness_limit (or that fails) is solved again with twice
-  # the steps, up to max_steps_per_cycle; one still above the limit there gets the status
-  # too_stiff (its reason gives the fastest time constant and the steps it would need).
-  stiffness_limit: 3.0
-  max_steps_per_cycle: 4800
-  # Flow balance (pah.solve): a periodic sample whose final beat's mean flows miss
-  # (Q_p + Q_shunt - Q_s)/Q_s = 0 (Qp:Qs = 1 without a shunt) by more than this is
-  # continued with a ten times tighter tolerance, up to three times; if still off, it is
-  # not_converged (null: no test).
-  flow_balance_tolerance: 1.0e-4
+  # Per-sample step refinement (the solver's solve_refined): a sample whose estimated
+  # fastest valve-coupled rate times the step exceeds stiffness_limit (or that fails) is
+  # solved again with twice the steps, up to max_steps_per_cycle; one still above the limit
+  # there gets the status too_stiff (its reason gives the fastest time constant and the
+  # steps it would need).
+  # Flow balance (solve_refined): a periodic sample whose final beat's mean flows miss
+  # (Q_p + Q_shunt - Q_s)/Q_s = 0 (Qp:Qs = 1 without a shunt) by more than
+  # flow_balance_tolerance is continued with a ten times tighter tolerance, up to three
+  # times; if still off, it is not_converged (null: no test).
+  solver:
+    max_cycles: 60
+    tolerance: 1.0e-4
+    steps_per_cycle: 600
+    samples_per_cycle: 200
+    acceleration_window: 5
+    warmup_cycles: 2
+    stiffness_limit: 3.0
+    max_steps_per_cycle: 4800
+    flow_balance_tolerance: 1.0e-4

@@ -34,7 +34,10 @@ def load_model(
     have the shipped file's inputs and outputs (a :class:`ParameterSpaceError` names the
     file and what does not fit). ``options`` overrides the file's ``options`` (an unknown
     key or a bad value is an error); ``variant`` picks a model variant (for instance
-    ``"pre"`` for the pre-intervention PAH model).
+    ``"pre"`` for the pre-intervention PAH model). The options are settled here, once
+    (:func:`metacirc.models.options.settle_space_options`: the shipped defaults completed
+    by the file's and by ``options``, every value checked); the model takes them as they
+    are.
     """
     entry = builtin(name)
     cls = entry.model_class()

@@ -93,7 +93,11 @@ def invalid_input_reason(parameter: Parameter, value: float) -> str:
 
 
 class Model(ABC):
-    """Base class of the 0D models. Subclasses implement :meth:`_simulate`."""
+    """Base class of the 0D models. Subclasses implement :meth:`_simulate`.
+
+    ``space``: the model's parameter space, its options settled (every key present, every
+    value checked): :func:`metacirc.models.load_model` settles a built-in model's, the
+    model reads them as they are."""
 
     name: ClassVar[str]
     variants: ClassVar[tuple[str, ...]] = ("default",)

@@ -114,7 +114,6 @@ from metacirc.models.components.valves import (
 )
 from metacirc.models.components.vessels import distensible_conductance
 from metacirc.models.jit import numba
-from metacirc.models.options import settle_options
 from metacirc.models.solver import (
     Drive,
     MeanCalibration,
@@ -775,9 +774,9 @@ class LiverModel(Model):
 
     def __init__(self, space, variant: str | None = None) -> None:
         super().__init__(space, variant)
-        # Shipped defaults, completed by the file's options, every value checked
-        # (metacirc.models.options, shared by the three models).
-        self.settings = settle_options(self.name, space.options, space.source)
+        #: The settled options (shipped defaults completed by the file's and the study's,
+        #: every value checked: metacirc.models.load_model, once for the three models).
+        self.settings = space.options
         self.solver_options = PeriodicOptions.from_options(self.settings["solver"])
 
     def steps_per_cycle(self, params: np.ndarray) -> np.ndarray:

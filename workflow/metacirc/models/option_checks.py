@@ -5,11 +5,13 @@ One function per built-in model (``liver_problems``, ...) takes its settled opti
 value, what is allowed)`` per bad value, all at once. A model's catalog line
 (:mod:`metacirc.models.catalog`) names its function; the study config is checked with it
 at Snakemake's parse time (so ``options: {resection: middle}`` fails ``snakemake -n``), and
-the model modules call it through :func:`metacirc.models.options.settle_options` when they
-are built: one check.
+:func:`metacirc.models.load_model` calls it through
+:func:`metacirc.models.options.settle_options` when it builds a model: one check.
 
-The periodic solver's settings have one check, :func:`periodic_solver_problems`, which
-:class:`metacirc.models.solver.PeriodicOptions` runs on itself too.
+The periodic solver's settings (every model's ``solver`` section) have one check,
+:func:`periodic_solver_problems`, which the solver's setting classes
+(:class:`metacirc.models.solver.PeriodicOptions`, ``StepRefinement``,
+``BalanceContinuation``) run on themselves too.
 
 Light on purpose (no numba, no model module). A key the checks do not know is not checked
 here (a model that adds an option adds its rule here); a key path that a model's file no
@@ -89,11 +91,15 @@ class _Checker:
 def periodic_solver_problems(options: dict[str, Any], prefix: str = "") -> list[Problem]:
     """The problems of the periodic solver's settings: THE check of them, for every model.
 
-    ``options`` holds the settings under the dotted key path ``prefix`` (``"solver"`` for
-    Model 1, ``""``, the top level, for Model 2); the keys are those of
-    :class:`metacirc.models.solver.PeriodicOptions` (which checks itself with this function)
-    plus a model's ``max_steps_per_cycle`` (the cap of its per-sample step refinement). A
-    key that is not there is not checked.
+    ``options`` holds the settings under the dotted key path ``prefix`` (``"solver"``: every
+    model's options keep them in their ``solver`` section; ``""``: ``options`` is that
+    section). The keys are those of :class:`metacirc.models.solver.PeriodicOptions`, a
+    model's ``max_steps_per_cycle`` (the cap of its per-sample step choice), and where a
+    model refines its step or balances its flows (Model 2) those of
+    :class:`~metacirc.models.solver.StepRefinement` (``stiffness_limit``) and
+    :class:`~metacirc.models.solver.BalanceContinuation` (``flow_balance_tolerance``); each
+    of these classes checks itself with this function. A key that is not there is not
+    checked.
     """
     check = _Checker(options)
     p = f"{prefix}." if prefix else ""
@@ -106,14 +112,19 @@ def periodic_solver_problems(options: dict[str, Any], prefix: str = "") -> list[
         n_steps = check.value(f"{p}steps_per_cycle")[1]
         check.rule(f"{p}steps_per_cycle", n_steps % n_samples == 0,
                    f"a multiple of samples_per_cycle ({n_samples})")
-    if steps and check.number(f"{p}max_steps_per_cycle", lambda v: v >= 1, ">= 1",
-                              integer=True):
+    cap = check.number(f"{p}max_steps_per_cycle", lambda v: v >= 1, ">= 1", integer=True)
+    if steps and cap:
         n_steps = check.value(f"{p}steps_per_cycle")[1]
         check.rule(f"{p}max_steps_per_cycle", check.value(f"{p}max_steps_per_cycle")[1]
                    >= n_steps, f"at least steps_per_cycle ({n_steps})")
     check.number(f"{p}acceleration_window", lambda v: v >= 0, ">= 0 (0: no acceleration)",
                  integer=True)
     check.number(f"{p}warmup_cycles", lambda v: v >= 0, ">= 0", integer=True)
+    check.number(f"{p}stiffness_limit", lambda v: v > 0, "> 0 (rate times step)")
+    found, balance = check.value(f"{p}flow_balance_tolerance")
+    if found and balance is not None and not (is_number(balance) and balance > 0):
+        check.problems.append((f"{p}flow_balance_tolerance", balance,
+                               "null (no flow-balance test) or a number > 0"))
     return check.problems
 
 
@@ -166,17 +177,13 @@ def liver_problems(options: dict[str, Any]) -> list[Problem]:
 
 
 def pah_problems(options: dict[str, Any]) -> list[Problem]:
-    """Model 2 (config/models/pah.yaml): the shunt's origin and the periodic solver."""
+    """Model 2 (config/models/pah.yaml): the shunt's origin and the periodic solver (its
+    step refinement and flow balance included)."""
     check = _Checker(options)
     found, origin = check.value("shunt_origin")
     if found and origin not in SHUNT_ORIGINS:
         check.problems.append(("shunt_origin", origin, f"one of {', '.join(SHUNT_ORIGINS)}"))
-    check.problems.extend(periodic_solver_problems(options))
-    check.number("stiffness_limit", lambda v: v > 0, "> 0 (rate times step)")
-    found, balance = check.value("flow_balance_tolerance")
-    if found and balance is not None and not (is_number(balance) and balance > 0):
-        check.problems.append(("flow_balance_tolerance", balance,
-                               "null (no flow-balance test) or a number > 0"))
+    check.problems.extend(periodic_solver_problems(options, "solver"))
     return check.problems
 
 

@@ -13,9 +13,14 @@ the key path and the allowed keys. The settled options are then checked value by
 listed at once. A user model (a study entry with ``simulator:``) has no shipped file: its
 own file's options are the defaults, completed by the study's overrides.
 
+An option that moved (Model 2's solver settings, now in its ``solver`` section like every
+model's: :data:`MOVED_OPTIONS`) is an error naming its old and its new key path, in a file
+or in the study's overrides.
+
 Light on purpose (no numba, no model module): the study config is checked with it at
-Snakemake's parse time, which every job repeats; the model modules call the same
-functions when they are built, so there is one reading and one check.
+Snakemake's parse time, which every job repeats; :func:`metacirc.models.load_model`
+settles a model's options with the same functions before it builds the model, which
+takes them as they are: one reading and one check.
 """
 
 from __future__ import annotations
@@ -37,9 +42,18 @@ from metacirc.parameters import (
 )
 
 __all__ = [
-    "OptionError", "check_options", "complete_options", "option_problems",
+    "MOVED_OPTIONS", "OptionError", "check_options", "complete_options", "option_problems",
     "settle_options", "settle_space_options", "shipped_options",
 ]
+
+#: Options that moved, per built-in model: old key -> its key path now. Model 2's solver
+#: settings sat at the top level of its options; they are in its ``solver`` section, the
+#: layout of every model's (:mod:`metacirc.models.solver`).
+MOVED_OPTIONS: dict[str, dict[str, str]] = {
+    "pah": {key: f"solver.{key}" for key in (
+        "max_cycles", "tolerance", "steps_per_cycle", "samples_per_cycle", "stiffness_limit",
+        "max_steps_per_cycle", "flow_balance_tolerance")},
+}
 
 
 @functools.cache
@@ -89,6 +103,10 @@ def settle_options(
     at the overrides when they set it, else at the file. Raises :class:`OptionError`.
     """
     overrides_where = overrides_where or f"{model} options"
+    moved = [*_moved_keys(model, file_options, f"{source}: options"),
+             *_moved_keys(model, overrides, overrides_where)]
+    if moved:
+        raise OptionError(moved)
     settled = complete_options(shipped_options(model), file_options, f"{source}: options")
     settled = complete_options(settled, overrides, overrides_where)
     problems = []
@@ -99,6 +117,19 @@ def settle_options(
     if problems:
         raise OptionError(problems)
     return settled
+
+
+def _moved_keys(model: str, options: dict[str, Any] | None, where: str) -> list[str]:
+    """One line per key of ``options`` (given at ``where``) that has moved
+    (:data:`MOVED_OPTIONS`), naming its old and its new key path."""
+    moved = MOVED_OPTIONS.get(model, {})
+    lines = []
+    for old, new in moved.items():
+        if isinstance(options, dict) and old in options:
+            section, _, key = new.rpartition(".")
+            lines.append(f"{where}.{old}: this option has moved to {where}.{new}; write "
+                         f"{section}: {{{key}: {options[old]!r}}}")
+    return lines
 
 
 def _problem(where: str, path: str, value: Any, allowed: str) -> str:

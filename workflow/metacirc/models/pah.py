@@ -55,7 +55,7 @@ volume (the sum of the 13 volumes) is conserved by construction.
 Numerics: the shared batched RK4 solver (:mod:`metacirc.models.solver`). A contracting
 single-fibre chamber is stiff (its series elastic element gives ∂p/∂V of tens of mmHg/mL)
 and, through an open valve, limits the explicit step; how much depends on the sample.
-:func:`solve` therefore refines the step per sample (the solver's
+:meth:`PahModel.solve` therefore refines the step per sample (the solver's
 :func:`~metacirc.models.solver.solve_refined`): a sample whose estimated fastest rate times
 the step exceeds ``stiffness_limit`` (or which fails) is solved again with twice the steps;
 one still above the limit at ``max_steps_per_cycle`` gets the status ``too_stiff``.
@@ -63,10 +63,12 @@ one still above the limit at ``max_steps_per_cycle`` gets the status ``too_stiff
 Periodic state: the solver's test bounds each state's drift over the final beat by
 ``tolerance`` of its own scale, but Qp:Qs, the ratio of two mean flows, rests on the drift of
 seven volumes together against the stroke volume (1e-3 left Qp:Qs up to 2e-3 off 1 without
-a shunt). :func:`solve` therefore also tests the quantity itself: the final beat's mean-flow
-balance (Q_p + Q_shunt − Q_s)/Q_s, taken exactly from the volumes (:func:`flow_imbalance`),
-must be within ``flow_balance_tolerance`` (1e-4); a sample that misses it is continued with a
-tighter state tolerance (the solver's :class:`~metacirc.models.solver.BalanceContinuation`).
+a shunt). :meth:`PahModel.solve` therefore also tests the quantity itself: the final beat's
+mean-flow balance (Q_p + Q_shunt − Q_s)/Q_s, taken exactly from the volumes
+(:func:`flow_imbalance`), must be within ``flow_balance_tolerance`` (1e-4); a sample that
+misses it is continued with a tighter state tolerance (the solver's
+:class:`~metacirc.models.solver.BalanceContinuation`). These settings are the ``solver``
+section of the model's options, the layout of every model's (:func:`solver_settings`).
 With ``tolerance`` 1e-4 the continuation is rarely needed (none of 1,200 default-design
 samples), and each run costs about one beat more than at 1e-3.
 Outputs: :func:`cycle_outputs`.
@@ -74,7 +76,7 @@ Outputs: :func:`cycle_outputs`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -99,10 +101,10 @@ from metacirc.models.components.valves import VALVE_R_MAX, VALVE_STEEPNESS, valv
 from metacirc.models.components.vessels import MMHG_IN_DYN_CM2, quadratic_resistance_flow
 from metacirc.models.jit import numba
 from metacirc.models.option_checks import SHUNT_ORIGINS
-from metacirc.models.options import settle_options
 from metacirc.models.solver import (
     BalanceContinuation,
     PeriodicOptions,
+    RefinedSolution,
     StepRefinement,
     model_function,
     solve_refined,
@@ -456,7 +458,7 @@ def prepare_batch(
 
 
 #: Continuation rounds of a sample whose final beat misses the flow balance (see
-#: :func:`solve`); each divides the state tolerance by :data:`BALANCE_TIGHTENING`.
+#: :meth:`PahModel.solve`); each divides the state tolerance by :data:`BALANCE_TIGHTENING`.
 BALANCE_ROUNDS = 3
 BALANCE_TIGHTENING = 10.0
 
@@ -476,81 +478,16 @@ def flow_imbalance(observed: np.ndarray, period_s: np.ndarray) -> np.ndarray:
     return gained_ml / (period_s * co.cycle_mean(observed, O_Q_S))
 
 
-@dataclass
-class PahSolution:
-    """Periodic solution of a batch, each sample at the step count it needed.
-
-    The fields of :class:`~metacirc.models.solver.PeriodicSolution` (``state``,
-    ``observed``, ``cycles``, ``converged``, ``finite``, ``residual``), plus ``params``
-    and ``y0`` (the parameter rows and initial states), ``steps_per_cycle`` (B,) RK4 steps
-    per beat used, ``stiffness_step`` (B,): the largest estimated relaxation rate of a
-    valve-coupled mode over the final beat (observable ``stiffness_per_s``) times the step,
-    ``too_stiff`` (B,): finite, but ``stiffness_step`` still above the stiffness limit at
-    the step cap, ``flow_imbalance`` (B,): :func:`flow_imbalance` of the final beat,
-    ``balanced`` (B,): it is within the flow-balance tolerance (True without one), and
-    ``state_tolerance`` (B,): the periodic state tolerance of the final solve (tightened by
-    the flow-balance continuation).
-    """
-
-    state: np.ndarray
-    observed: np.ndarray
-    cycles: np.ndarray
-    converged: np.ndarray
-    finite: np.ndarray
-    residual: np.ndarray
-    params: np.ndarray
-    y0: np.ndarray
-    steps_per_cycle: np.ndarray
-    stiffness_step: np.ndarray
-    too_stiff: np.ndarray
-    flow_imbalance: np.ndarray
-    balanced: np.ndarray
-    state_tolerance: np.ndarray
-
-
-def solve(
-    values: dict[str, np.ndarray],
-    variant: str = "post",
-    shunt_origin: str = "main_pa",
-    options: PeriodicOptions | None = None,
-    stiffness_limit: float = 3.0,
-    max_steps_per_cycle: int = 4800,
-    flow_balance_tolerance: float | None = 1e-4,
-) -> PahSolution:
-    """Periodic solution of a batch, refining the RK4 step per sample where needed
-    (:func:`metacirc.models.solver.solve_refined`, with this model's stiffness observable
-    and flow balance).
-
-    The single-fibre chambers are stiff while they contract against an open valve (the
-    series elastic element makes ∂p/∂V tens of mmHg/mL), and how stiff depends on the
-    sample. Every sample is first solved with ``options.steps_per_cycle`` steps per beat; a
-    sample that comes out non-finite, unconverged, or with ``stiffness_step`` above
-    ``stiffness_limit`` (RK4 is stable up to 2.79 on the real axis; the estimate is an
-    upper bound of the true rate, so the limit is set from accuracy tests) is solved again
-    with twice the steps, up to ``max_steps_per_cycle``; one still above the limit there is
-    flagged ``too_stiff``.
-
-    Flow balance: the solver's periodic test bounds each state's drift over the final beat
-    by ``options.tolerance`` of its own scale, but the beat's mean flows (Qp:Qs) rest on the
-    drift of seven volumes together, measured against the stroke volume, so Qp:Qs can miss
-    by a few times the tolerance. A converged sample whose :func:`flow_imbalance` exceeds
-    ``flow_balance_tolerance`` (dimensionless; ``None``: no test) is therefore continued
-    from the start of its final beat with the state tolerance divided by
-    :data:`BALANCE_TIGHTENING`, up to :data:`BALANCE_ROUNDS` times (each continuation runs
-    at most ``options.max_cycles`` beats); ``balanced`` says whether it got there.
-    Each sample's result depends on its own inputs only, so the batch composition does
-    not matter.
-    """
-    options = options or PeriodicOptions()
-    params, y0 = prepare_batch(values, variant, shunt_origin)
-    balance = BalanceContinuation(flow_imbalance, flow_balance_tolerance, BALANCE_ROUNDS,
-                                  BALANCE_TIGHTENING)
-    sol = solve_refined(pah_rhs, pah_observe, N_OBSERVED, y0, params, params[:, PERIOD],
-                        options, StepRefinement(O_STIFFNESS, stiffness_limit,
-                                                max_steps_per_cycle), balance)
-    return PahSolution(sol.state, sol.observed, sol.cycles, sol.converged, sol.finite,
-                       sol.residual, params, y0, sol.steps_per_cycle, sol.stiffness_step,
-                       sol.too_stiff, sol.imbalance, sol.balanced, sol.state_tolerance)
+def solver_settings(
+    solver: dict[str, Any],
+) -> tuple[PeriodicOptions, StepRefinement, BalanceContinuation]:
+    """The periodic settings, the step refinement (on the stiffness observable) and the
+    flow-balance continuation (:func:`flow_imbalance`, :data:`BALANCE_ROUNDS`,
+    :data:`BALANCE_TIGHTENING`) of the model's settled ``solver`` options section."""
+    return (PeriodicOptions.from_options(solver),
+            StepRefinement.from_options(O_STIFFNESS, solver),
+            BalanceContinuation.from_options(flow_imbalance, solver, BALANCE_ROUNDS,
+                                             BALANCE_TIGHTENING))
 
 
 def cycle_outputs(observed: np.ndarray) -> dict[str, np.ndarray]:
@@ -614,10 +551,13 @@ def too_stiff_reason(
 class PahModel(Model):
     """Model 2: PAH with a Potts shunt; variants ``post`` (shunt open) and ``pre`` (none).
 
-    Options (config/models/pah.yaml ``options``): ``shunt_origin`` (``left_pa`` or
-    ``main_pa``), the periodic-solver settings ``max_cycles``, ``tolerance``,
-    ``steps_per_cycle``, ``samples_per_cycle``, and those of :func:`solve`:
-    ``stiffness_limit``, ``max_steps_per_cycle``, ``flow_balance_tolerance``.
+    Options (config/models/pah.yaml ``options``, settled by
+    :func:`metacirc.models.load_model`): ``shunt_origin`` (``left_pa`` or ``main_pa``) and
+    the ``solver`` section: the periodic-solver settings (``max_cycles``, ``tolerance``,
+    ``steps_per_cycle``, ``samples_per_cycle``, ``acceleration_window``,
+    ``warmup_cycles``), the step refinement's ``stiffness_limit`` and
+    ``max_steps_per_cycle`` and the flow balance's ``flow_balance_tolerance`` (see
+    :meth:`solve`).
     """
 
     name = "pah"
@@ -625,28 +565,47 @@ class PahModel(Model):
 
     def __init__(self, space, variant: str | None = None) -> None:
         super().__init__(space, variant)
-        #: The options, completed from the shipped file and checked (an unknown key or a
-        #: bad value is an error naming it); the file's inputs and outputs were checked
-        #: against the shipped config/models/pah.yaml when it was read.
-        self.settings = settle_options(self.name, space.options, space.source)
+        #: The settled options (every key, every value checked, by load_model); the file's
+        #: inputs and outputs were checked against the shipped config/models/pah.yaml.
+        self.settings = space.options
+        self.solver_options, self.refinement, self.balance = solver_settings(
+            self.settings["solver"])
 
-    @property
-    def solver_options(self) -> PeriodicOptions:
-        """Periodic-solver settings from the model's options."""
-        return PeriodicOptions.from_options(self.settings)
+    def solve(self, values: dict[str, np.ndarray]) -> RefinedSolution:
+        """Periodic solution of a batch of full input dicts (every name of
+        :data:`INPUT_NAMES`, (B,) arrays in their yaml units), refining the RK4 step per
+        sample where needed (:func:`metacirc.models.solver.solve_refined`, with this
+        model's stiffness observable and flow balance); the solution holds the batch's
+        parameter rows and initial states.
 
-    def solve(self, values: dict[str, np.ndarray]) -> PahSolution:
-        """Periodic solution of a batch of full input dicts, with this model's options."""
-        o = self.settings
-        balance = o["flow_balance_tolerance"]
-        return solve(values, self.variant, str(o["shunt_origin"]), self.solver_options,
-                     float(o["stiffness_limit"]), int(o["max_steps_per_cycle"]),
-                     None if balance is None else float(balance))
+        The single-fibre chambers are stiff while they contract against an open valve (the
+        series elastic element makes ∂p/∂V tens of mmHg/mL), and how stiff depends on the
+        sample. Every sample is first solved with ``steps_per_cycle`` steps per beat; a
+        sample that comes out non-finite, unconverged, or with ``stiffness_step`` above
+        ``stiffness_limit`` (RK4 is stable up to 2.79 on the real axis; the estimate is an
+        upper bound of the true rate, so the limit is set from accuracy tests) is solved
+        again with twice the steps, up to ``max_steps_per_cycle``; one still above the
+        limit there is flagged ``too_stiff``.
 
-    def _status(self, solution: PahSolution, i: int) -> tuple[str, str]:
+        Flow balance: the solver's periodic test bounds each state's drift over the final
+        beat by ``tolerance`` of its own scale, but the beat's mean flows (Qp:Qs) rest on
+        the drift of seven volumes together, measured against the stroke volume, so Qp:Qs
+        can miss by a few times the tolerance. A converged sample whose
+        :func:`flow_imbalance` exceeds ``flow_balance_tolerance`` (dimensionless; null: no
+        test) is therefore continued from the start of its final beat with the state
+        tolerance divided by :data:`BALANCE_TIGHTENING`, up to :data:`BALANCE_ROUNDS`
+        times (each continuation runs at most ``max_cycles`` beats); ``balanced`` says
+        whether it got there. (The settings: the ``solver`` options section.) Each
+        sample's result depends on its own inputs only, so the batch composition does not
+        matter.
+        """
+        params, y0 = prepare_batch(values, self.variant, str(self.settings["shunt_origin"]))
+        return solve_refined(pah_rhs, pah_observe, N_OBSERVED, y0, params, params[:, PERIOD],
+                             self.solver_options, self.refinement, self.balance)
+
+    def _status(self, solution: RefinedSolution, i: int) -> tuple[str, str]:
         """Status and reason of sample ``i``: non-finite, too stiff, no periodic state,
         unbalanced mean flows, in that order of precedence, else ``ok``."""
-        o = self.settings
         cycles, steps = solution.cycles[i], solution.steps_per_cycle[i]
         if not solution.finite[i]:
             return NON_FINITE, (f"non-finite state or observable in beat {cycles} "
@@ -654,7 +613,7 @@ class PahModel(Model):
         if solution.too_stiff[i]:
             return TOO_STIFF, too_stiff_reason(
                 solution.stiffness_step[i], int(steps), solution.params[i, PERIOD],
-                float(o["stiffness_limit"]), int(o["steps_per_cycle"]))
+                self.refinement.limit, self.solver_options.steps_per_cycle)
         if not solution.converged[i]:
             return NOT_CONVERGED, (f"no periodic state after {cycles} beats (residual "
                                    f"{solution.residual[i]:.3g} > tolerance "
@@ -662,8 +621,8 @@ class PahModel(Model):
         if not solution.balanced[i]:
             return NOT_CONVERGED, (
                 f"mean flows of the final beat do not balance after {cycles} beats: "
-                f"(Q_p + Q_shunt - Q_s)/Q_s = {solution.flow_imbalance[i]:.3g}, beyond "
-                f"flow_balance_tolerance {float(o['flow_balance_tolerance']):g} (state "
+                f"(Q_p + Q_shunt - Q_s)/Q_s = {solution.imbalance[i]:.3g}, beyond "
+                f"flow_balance_tolerance {float(self.balance.tolerance):g} (state "
                 f"tolerance down to {solution.state_tolerance[i]:g})")
         return OK, ""
 
@@ -681,6 +640,5 @@ class PahModel(Model):
         extras["cycles"] = solution.cycles.astype(float)
         extras["steps_per_cycle"] = solution.steps_per_cycle.astype(float)
         extras["stiffness_step"] = solution.stiffness_step
-        extras["flow_imbalance"] = solution.flow_imbalance
+        extras["flow_imbalance"] = solution.imbalance
         return SimulationResult(outputs=declared, status=status, reason=reason, extras=extras)
-

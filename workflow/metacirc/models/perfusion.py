@@ -54,7 +54,6 @@ from metacirc.models.base import (
 )
 from metacirc.models.components.vessels import MMHG_IN_DYN_CM2
 from metacirc.models.jit import numba
-from metacirc.models.options import settle_options
 from metacirc.models.transport import (
     box_transfer,
     catmull_rom,
@@ -92,11 +91,9 @@ class PerfusionSettings:
     organ_max_step_s: float
 
     @classmethod
-    def from_options(cls, options: dict[str, Any], source: str) -> PerfusionSettings:
-        """The settled ``options`` of the parameter-space file ``source``: completed from
-        the shipped file and checked (:func:`metacirc.models.options.settle_options`; an
-        unknown key or a bad value is an ``OptionError`` naming it and what is allowed)."""
-        settled = settle_options("perfusion", options, source)
+    def from_options(cls, settled: dict[str, Any]) -> PerfusionSettings:
+        """The model's ``settled`` options (every key present, every value checked:
+        :func:`metacirc.models.load_model` settles them), numbers as floats."""
         passes = settled["recirculation_passes"]
         numbers = {name: float(settled[name]) for name in cls.__annotations__
                    if name != "recirculation_passes"}
@@ -297,7 +294,7 @@ class PerfusionModel(Model):
 
     def __init__(self, space: ParameterSpace, variant: str | None = None) -> None:
         super().__init__(space, variant)
-        self.settings = PerfusionSettings.from_options(space.options, space.source)
+        self.settings = PerfusionSettings.from_options(space.options)  # settled: load_model
         # the file's outputs were checked against the shipped config/models/perfusion.yaml
         # when it was read: concentration is a signal of at least 2 samples
         self.n_samples = next(o.size for o in space.outputs if o.name == "concentration")

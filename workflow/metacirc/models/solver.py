@@ -164,6 +164,15 @@ class Drive:
     size: int
 
 
+def _raise_problems(owner: str, settings: dict[str, Any]) -> None:
+    """A ``ValueError`` naming every bad value of ``settings`` (keys of the ``solver``
+    options section) of the solver's ``owner`` class, by the one check of them."""
+    problems = periodic_solver_problems(settings)
+    if problems:
+        raise ValueError("; ".join(f"{owner}: solver.{path} = {value!r}: it must be {allowed}"
+                                   for path, value, allowed in problems))
+
+
 @dataclass(frozen=True)
 class PeriodicOptions:
     """Settings of :func:`solve_periodic`.
@@ -175,9 +184,11 @@ class PeriodicOptions:
     ``warmup_cycles`` beats are plain iterations; a step whose affine weights sum in
     magnitude to more than ``max_amplification`` is refused and the memory restarted.
 
-    One layout and one check for every model: a model builds its settings from its
-    options with :meth:`from_options`, and the values are checked (here, and in a study's
-    options at parse time) by :func:`metacirc.models.option_checks.periodic_solver_problems`.
+    One layout and one check for every model: the settings are the ``solver`` section of a
+    model's options (with :class:`StepRefinement`'s and :class:`BalanceContinuation`'s keys
+    where the model refines its step or balances its flows), a model builds them with
+    :meth:`from_options`, and the values are checked (here, and in a study's options at
+    parse time) by :func:`metacirc.models.option_checks.periodic_solver_problems`.
     """
 
     max_cycles: int = 60
@@ -190,21 +201,18 @@ class PeriodicOptions:
     max_amplification: float = 1e4
 
     def __post_init__(self) -> None:
-        settings = {field.name: getattr(self, field.name) for field in fields(self)}
-        problems = periodic_solver_problems(settings)
-        if problems:
-            raise ValueError("; ".join(f"PeriodicOptions.{path} = {value!r}: it must be "
-                                       f"{allowed}" for path, value, allowed in problems))
+        _raise_problems("PeriodicOptions",
+                        {field.name: getattr(self, field.name) for field in fields(self)})
 
     @classmethod
     def from_options(cls, settings: dict[str, Any]) -> PeriodicOptions:
         """The settings of a model's settled options: THE way every model builds them.
 
-        ``settings`` is the dict that holds the solver's keys (Model 1's ``solver``
-        option; Model 2's options, where they sit at the top level); every key that is a
-        field of this class is taken (ints as ints, numbers as floats), the others (a
-        model's own, such as ``max_steps_per_cycle``) are left, and a field without a key
-        keeps its default. The values were checked with the options
+        ``settings`` is the ``solver`` section of the options (every model's solver
+        settings sit there); every key that is a field of this class is taken (ints as
+        ints, numbers as floats), the others (the step cap ``max_steps_per_cycle``, the
+        refinement's and the balance's keys) are left, and a field without a key keeps its
+        default. The values were checked with the options
         (:func:`metacirc.models.option_checks.periodic_solver_problems`), and are again here.
         """
         return cls(**{field.name: (int if field.type == "int" else float)(settings[field.name])
@@ -804,6 +812,18 @@ class StepRefinement:
     limit: float
     max_steps_per_cycle: int
 
+    def __post_init__(self) -> None:
+        _raise_problems("StepRefinement", {"stiffness_limit": self.limit,
+                                           "max_steps_per_cycle": self.max_steps_per_cycle})
+
+    @classmethod
+    def from_options(cls, rate_channel: int, settings: dict[str, Any]) -> StepRefinement:
+        """The refinement of a model's ``solver`` options section: ``stiffness_limit``
+        (the limit) and ``max_steps_per_cycle`` (the cap); ``rate_channel`` is the model's
+        own observable."""
+        return cls(rate_channel, float(settings["stiffness_limit"]),
+                   int(settings["max_steps_per_cycle"]))
+
 
 @dataclass(frozen=True)
 class BalanceContinuation:
@@ -823,10 +843,19 @@ class BalanceContinuation:
     tightening: float = 10.0
 
     def __post_init__(self) -> None:
-        if self.tolerance is not None and not self.tolerance > 0:
-            raise ValueError(
-                f"BalanceContinuation.tolerance={self.tolerance!r}; allowed is a number > 0 "
-                "(the largest |imbalance| of the final beat) or None (no continuation)")
+        _raise_problems("BalanceContinuation", {"flow_balance_tolerance": self.tolerance})
+
+    @classmethod
+    def from_options(
+        cls, imbalance: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        settings: dict[str, Any], rounds: int = 3, tightening: float = 10.0,
+    ) -> BalanceContinuation:
+        """The continuation of a model's ``solver`` options section: its
+        ``flow_balance_tolerance`` (null: measured, never continued); ``imbalance``,
+        ``rounds`` and ``tightening`` are the model's own."""
+        tolerance = settings["flow_balance_tolerance"]
+        return cls(imbalance, None if tolerance is None else float(tolerance), int(rounds),
+                   float(tightening))
 
 
 @dataclass
@@ -835,12 +864,13 @@ class RefinedSolution:
 
     The fields of :class:`PeriodicSolution` ``state``, ``observed``, ``cycles`` (every beat
     integrated at the final step count, continuations included), ``converged``,
-    ``finite``, ``residual``; plus ``steps_per_cycle`` (B,): RK4 steps per beat used,
+    ``finite``, ``residual``; the batch it solved, ``params`` (B, n_params) and ``y0``
+    (B, n_states), as given; plus ``steps_per_cycle`` (B,): RK4 steps per beat used,
     ``stiffness_step`` (B,): see :class:`StepRefinement`, ``too_stiff`` (B,): finite but
     above the limit at the step cap, ``imbalance`` (B,): the final beat's
-    (:class:`BalanceContinuation`; NaN without one), ``balanced`` (B,): within its tolerance
-    (True without one) and ``state_tolerance`` (B,): the periodic tolerance of the final
-    solve (relative).
+    (:class:`BalanceContinuation`, dimensionless: Model 2's mean-flow imbalance; NaN
+    without one), ``balanced`` (B,): within its tolerance (True without one) and
+    ``state_tolerance`` (B,): the periodic tolerance of the final solve (relative).
     """
 
     state: np.ndarray
@@ -849,6 +879,8 @@ class RefinedSolution:
     converged: np.ndarray
     finite: np.ndarray
     residual: np.ndarray
+    params: np.ndarray
+    y0: np.ndarray
     steps_per_cycle: np.ndarray
     stiffness_step: np.ndarray
     too_stiff: np.ndarray
@@ -954,5 +986,6 @@ def solve_refined(
     too_stiff = finite & ~(stiffness_step <= refinement.limit)
     balanced = (np.ones(n, dtype=bool) if balance is None or balance.tolerance is None
                 else np.abs(imbalance) <= balance.tolerance)
-    return RefinedSolution(state, observed, cycles, converged, finite, residual, steps_used,
-                           stiffness_step, too_stiff, imbalance, balanced, state_tolerance)
+    return RefinedSolution(state, observed, cycles, converged, finite, residual, params, y0,
+                           steps_used, stiffness_step, too_stiff, imbalance, balanced,
+                           state_tolerance)

@@ -193,8 +193,10 @@ class Surrogate(ABC):
 
     def numpy_predictor(self, dtype: type = np.float64) -> BatchedPredictor | None:
         """Mean and standard deviation in a NumPy forward pass computing in ``dtype``
-        (see :mod:`metacirc.surrogates.numpy_forward`), or ``None`` where the method has
-        none."""
+        (float64 or float32; see :mod:`metacirc.surrogates.numpy_forward`), or ``None``
+        where the method has none (or is not fitted): a plain ``nn`` gives its network's
+        mean with a zero standard deviation, an ``nn_ensemble`` all members at once with
+        their calibrated spread."""
         return None
 
     def save(self, directory: str | Path) -> None:

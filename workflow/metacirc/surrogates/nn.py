@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from metacirc.io import atomic_path
-from metacirc.surrogates.base import Surrogate
+from metacirc.surrogates.base import BatchedPredictor, Surrogate
 from metacirc.surrogates.files import normalise_keras_archive, reading
+from metacirc.surrogates.numpy_forward import dense_predictor
 from metacirc.surrogates.scaling import OutputScaler
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow, keras, seed_everything, tf
 from metacirc.surrogates.training import predict_in_batches, train_network
@@ -123,6 +124,21 @@ class NeuralNetworkSurrogate(Surrogate):
     def tensorflow_forward(self):  # -> Callable[[tf.Tensor], tf.Tensor]
         """See :func:`tensorflow_forward`."""
         return tensorflow_forward(self)
+
+    def numpy_predictor(self, dtype: type = np.float64) -> BatchedPredictor | None:
+        """The network in NumPy, computing in ``dtype`` (float64 or float32): mean
+        ``(B, m)`` at physical inputs ``(B, d)``, physical units, with a zero standard
+        deviation (one network has no spread; :func:`~metacirc.surrogates.numpy_forward.
+        dense_predictor`, the numbers of :func:`tensorflow_forward` to float32 rounding).
+        ``None`` before the fit, and for a subclass whose network is not a plain stack of
+        Dense layers (``lstm``)."""
+        if not self.fitted:
+            return None
+        try:
+            return dense_predictor(self.network, self.input_scaler, self.output_scaler,
+                                   self.method_name, dtype)
+        except TypeError:  # layers other than Dense: no NumPy copy of this network
+            return None
 
     def _save_state(self, directory: Path) -> None:
         with atomic_path(directory / NETWORK_FILE) as tmp:

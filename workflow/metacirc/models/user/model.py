@@ -92,9 +92,9 @@ class UserModel(Model):
         raise NotImplementedError("UserModel.simulate runs its simulator directly")
 
     def close(self) -> None:
-        """Stop the worker processes of a per-sample callable (also done at exit)."""
-        if hasattr(self.route, "close"):
-            self.route.close()
+        """Stop the worker processes of a per-sample callable (also done at exit; every
+        route has ``close``, a no-op where nothing outlives a run)."""
+        self.route.close()
 
 
 def _instantiate(cls: type[Model], space: ParameterSpace) -> Model:
@@ -107,7 +107,7 @@ def _instantiate(cls: type[Model], space: ParameterSpace) -> Model:
 def build_user_model(settings: Any, threads: int = 1, workdir: str | Path = ".") -> UserModel:
     """The :class:`UserModel` of a study entry's settings (``metacirc.config.ModelSettings``
     with a ``simulator`` block); ``threads`` is the job's thread count."""
-    raw = getattr(settings, "simulator", None)
+    raw = settings.simulator
     entry = settings.name
     if raw is None:
         raise ValueError(f"study entry {entry!r} has no simulator: block")

@@ -257,6 +257,9 @@ class BatchedRoute:
                                      f"{type(error).__name__}: {error}"))
         return _concat(self.space, parts)
 
+    def close(self) -> None:
+        """Nothing to stop: the callable runs in this process."""
+
 
 _PLAIN_NUMBERS = (float, int, np.float64, np.float32, np.int64, np.int32)
 
@@ -484,6 +487,9 @@ class CommandRoute:
         else:
             parts = [self._call(*chunk) for chunk in chunks]
         return _concat(self.space, parts)
+
+    def close(self) -> None:
+        """Nothing to stop: every program has finished when :meth:`run` returns."""
 
 
 def _kill_group(process: subprocess.Popen) -> None:
