@@ -13,7 +13,6 @@ from metacirc.analysis.sobol import (
     coverage,
     ensemble_sobol,
     saltelli_evaluations,
-    second_order_from_design,
     sobol_from_design,
     sobol_from_pce,
     sobol_indices,
@@ -21,6 +20,7 @@ from metacirc.analysis.sobol import (
 from metacirc.parameters import parse_parameter_space
 from metacirc.plots.sensitivity import plot_signal_indices, plot_sobol_bars, plot_sobol_heatmaps
 from metacirc.sampling import saltelli_design
+from oracles import second_order_from_design
 from SALib.analyze import sobol as salib_sobol
 
 ISHIGAMI = {"num_vars": 3, "names": ["x1", "x2", "x3"], "bounds": [[-np.pi, np.pi]] * 3}

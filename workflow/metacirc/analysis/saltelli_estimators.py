@@ -61,6 +61,7 @@ def saltelli_indices(
     conf_level: float = 0.95,
     num_resamples: int = 100,
     max_block_elements: int = DEFAULT_BLOCK_ELEMENTS,
+    pairs: bool = True,
 ) -> dict[str, np.ndarray]:
     """Sobol' indices of every column of ``Y`` (rows of a Saltelli design, SALib row order).
 
@@ -69,7 +70,9 @@ def saltelli_indices(
     bootstrap as in ``SALib.analyze.sobol.analyze(..., seed=seed)``. Returns ``S1``,
     ``S1_conf``, ``ST``, ``ST_conf`` of shape ``(m, d)`` and, with ``second_order``, ``S2``
     and ``S2_conf`` of shape ``(m, d, d)`` (entries ``[k, j, i]`` with ``j < i``; NaN
-    elsewhere). A constant output (all values equal) gets NaN everywhere.
+    elsewhere). A constant output (all values equal) gets NaN everywhere. ``pairs=False``
+    skips the second-order estimates of a second-order design (no ``S2`` keys; ``S1``,
+    ``ST`` and their half-widths do not depend on them and are the same numbers).
     """
     Y = np.asarray(Y, dtype=float)
     if Y.ndim == 1:
@@ -95,7 +98,7 @@ def saltelli_indices(
     N = rows // step
 
     result = {key: np.full((m, d), np.nan) for key in ("S1", "S1_conf", "ST", "ST_conf")}
-    if second_order:
+    if second_order and pairs:
         result["S2"] = np.full((m, d, d), np.nan)
         result["S2_conf"] = np.full((m, d, d), np.nan)
     varying = [k for k in range(m) if np.ptp(Y[:, k]) != 0.0]
@@ -112,7 +115,7 @@ def saltelli_indices(
     B = np.ascontiguousarray(blocks[:, step - 1, :])              # (N, mv)
     AB = np.ascontiguousarray(blocks[:, 1:d + 1, :].transpose(1, 0, 2))       # (d, N, mv)
     BA = (np.ascontiguousarray(blocks[:, d + 1:2 * d + 1, :].transpose(1, 0, 2))
-          if second_order else None)
+          if second_order and pairs else None)
 
     point = _point_estimates(A, B, AB, BA)
     r = bootstrap_indices(N, num_resamples, seed)
@@ -129,7 +132,7 @@ def saltelli_indices(
         conf[:, spread == 0.0] = 0.0
         result[key][varying] = point[key].T
         result[f"{key}_conf"][varying] = conf.T
-    if second_order:
+    if BA is not None:
         upper_j, upper_i = np.triu_indices(d, k=1)
         conf = z * boot["S2"].std(axis=-1, ddof=1)                 # (pairs, mv)
         S2 = result["S2"][varying]

@@ -14,9 +14,8 @@ estimator noise; ``*_conf`` the half-width of their bootstrap confidence interva
 * :func:`sobol_from_pce`: the indices of a polynomial chaos expansion, read from its
   coefficients by OpenTURNS (no confidence interval: ``*_conf`` is NaN).
 
-Second-order indices S2 (design with ``second_order=True``) come as a separate table, columns
-:data:`SECOND_ORDER_COLUMNS`, from :func:`second_order_from_design` (evaluate a function on a
-design with :func:`saltelli_evaluations` first).
+Second-order indices S2 (design with ``second_order=True``) have the table layout
+:data:`SECOND_ORDER_COLUMNS` (no stage reports them; the tests' oracle computes them).
 
 Design layout: SALib writes, for each base sample, one *block* of consecutive rows
 ``A, AB_1..AB_d, [BA_1..BA_d,] B`` (``2d + 2`` rows with second order, ``d + 2`` without).
@@ -77,13 +76,25 @@ def saltelli_evaluations(
     ``status`` (``ok`` where every output is finite, ``non_finite`` elsewhere) and one column
     per output (``output_names``, or ``y0, y1, ...``).
     """
+    values = _saltelli_values(problem, base_samples, seed, second_order)
+    return _evaluated(function, values, problem, output_names)
+
+
+def _saltelli_values(problem: Mapping[str, Any], base_samples: int, seed: int,
+                     second_order: bool) -> np.ndarray:
+    """SALib's Saltelli design of ``problem`` (rows in SALib order, physical units)."""
     _check_problem(problem)
     if base_samples < 2 or base_samples & (base_samples - 1):
         raise ValueError(f"base_samples must be a power of two (2, 4, 8, ...), got {base_samples}")
-    names = list(problem["names"])
-    values = sobol_sample.sample(
+    return sobol_sample.sample(
         dict(problem), base_samples, calc_second_order=second_order, seed=seed
     )
+
+
+def _evaluated(function: BatchFunction, values: np.ndarray, problem: Mapping[str, Any],
+               output_names: Sequence[str] | None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``(design, results)`` of :func:`saltelli_evaluations` for the design ``values``."""
+    names = list(problem["names"])
     outputs = _evaluate(function, values)
     output_names = _output_names(output_names, outputs.shape[1])
     sample_id = np.arange(len(values), dtype=np.int64)
@@ -118,6 +129,14 @@ def sobol_indices(
     design, results = saltelli_evaluations(
         function, problem, base_samples, seed, second_order, output_names
     )
+    return _indices_of_evaluations(design, results, problem, second_order, seed, conf_level,
+                                   num_resamples)
+
+
+def _indices_of_evaluations(design: pd.DataFrame, results: pd.DataFrame,
+                            problem: Mapping[str, Any], second_order: bool, seed: int,
+                            conf_level: float, num_resamples: int) -> pd.DataFrame:
+    """The table of :func:`sobol_indices` from its ``(design, results)``."""
     names = [c for c in results.columns if c not in ("sample_id", "status")]
     table, info = sobol_from_design(
         design, results, problem, names, second_order, seed,
@@ -150,29 +169,10 @@ def sobol_from_design(
     ``{"blocks_total", "blocks_kept", "blocks_dropped"}``.
     """
     Y, info = _kept_outputs(design, results, problem, output_names, second_order)
-    table, _ = _analyze(problem, Y, output_names, second_order, seed, conf_level, num_resamples)
+    # first and total order only: the second-order estimates are not computed (pairs=False)
+    table, _ = _analyze(problem, Y, output_names, second_order, seed, conf_level, num_resamples,
+                        pairs=False)
     return table, info
-
-
-def second_order_from_design(
-    design: pd.DataFrame,
-    results: pd.DataFrame,
-    problem: Mapping[str, Any],
-    output_names: Sequence[str],
-    seed: int,
-    conf_level: float = 0.95,
-    num_resamples: int = 100,
-) -> tuple[pd.DataFrame, dict[str, int]]:
-    """Second-order indices S2 from a second-order Saltelli design (``(2d + 2)·N`` rows).
-
-    Same inputs and failure handling as :func:`sobol_from_design`; returns the table of
-    :data:`SECOND_ORDER_COLUMNS` (one row per output and input pair ``input < input_2`` in
-    the order of ``problem["names"]``) and the block counts.
-    """
-    Y, info = _kept_outputs(design, results, problem, output_names, second_order=True)
-    _, pairs = _analyze(problem, Y, output_names, True, seed, conf_level, num_resamples)
-    assert pairs is not None
-    return pairs, info
 
 
 def sobol_from_pce(
@@ -238,9 +238,12 @@ def ensemble_sobol(
         raise ValueError(f"ensemble_sobol: interval must satisfy 0 <= low < high <= 1, "
                          f"got {interval}")
     tables = []
+    # the members share the design: sampled once (what sobol_indices draws for this seed)
+    values = _saltelli_values(problem, base_samples, seed, False)
     for member, function in enumerate(functions):
-        table = sobol_indices(function, problem, base_samples, seed, False, output_names,
-                              conf_level, num_resamples)
+        design, results = _evaluated(function, values, problem, output_names)
+        table = _indices_of_evaluations(design, results, problem, False, seed, conf_level,
+                                        num_resamples)
         tables.append(table.assign(member=member))
     members = pd.concat(tables, ignore_index=True)
     for index in ("S1", "ST"):
@@ -404,19 +407,22 @@ def _analyze(
     seed: int,
     conf_level: float,
     num_resamples: int,
+    pairs: bool = True,
 ) -> tuple[pd.DataFrame, pd.DataFrame | None]:
     """SALib's Sobol' analysis of every column of ``Y`` at once; a constant output gives NaN.
 
     The numbers are those of ``SALib.analyze.sobol.analyze`` on each column with
     ``seed=_bootstrap_seed(seed)``, computed for all outputs together by
-    :func:`metacirc.analysis.saltelli_estimators.saltelli_indices`.
+    :func:`metacirc.analysis.saltelli_estimators.saltelli_indices`. ``pairs=False``: no
+    second-order table (``None``) even for a second-order design, its estimates skipped.
     """
     names = list(problem["names"])
     d = len(names)
     for k, output in enumerate(output_names):
         if np.ptp(Y[:, k]) == 0.0:
             log.warning("Sobol' analysis: output %s is constant; its indices are NaN", output)
-    S = saltelli_indices(Y, d, second_order, _bootstrap_seed(seed), conf_level, num_resamples)
+    S = saltelli_indices(Y, d, second_order, _bootstrap_seed(seed), conf_level, num_resamples,
+                         pairs=pairs)
     m = len(output_names)
     table = pd.DataFrame({
         "output": np.repeat(np.asarray(output_names, dtype=object), d),
@@ -424,7 +430,7 @@ def _analyze(
         "S1": S["S1"].ravel(), "S1_conf": S["S1_conf"].ravel(),
         "ST": S["ST"].ravel(), "ST_conf": S["ST_conf"].ravel(),
     })[list(COLUMNS)]
-    if not second_order:
+    if not second_order or not pairs:
         return table, None
     upper_j, upper_i = np.triu_indices(d, k=1)
     second = pd.DataFrame({
