@@ -14,7 +14,7 @@ min_version("9.0")
 # (envs/metacirc.yaml, `--sdm conda`) imports the package without installing it.
 sys.path.insert(0, str(Path(workflow.basedir) / "workflow"))
 
-from metacirc.config import check_yaml_syntax  # noqa: E402
+from metacirc.study.schema import check_yaml_syntax  # noqa: E402
 
 # A YAML syntax error in the study config: its file, line and column, not Snakemake's
 # "not valid JSON or YAML".
@@ -25,7 +25,7 @@ configfile: "config/config.yaml"
 
 
 # The study is validated against workflow/schemas/config.schema.yaml in
-# workflow/rules/common.smk (metacirc.config.validate_config), which lists every error with
+# workflow/rules/common.smk (metacirc.study.schema.validate_config), which lists every error with
 # its field and what it allows, before any job runs.
 
 

@@ -24,8 +24,8 @@ from metacirc.analysis.sobol import sobol_indices
 from metacirc.analysis.uq import measurement_samples
 from metacirc.applications.saved import load_largest
 from metacirc.applications.uq import measurement_inverse
-from metacirc.config import validate_config
 from metacirc.parameters import load_parameter_space
+from metacirc.study.schema import validate_config
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 from record import RESULTS_DIR, record

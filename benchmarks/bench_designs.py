@@ -54,11 +54,13 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from metacirc.adaptive import AdaptiveSettings, assemble_waves, propose_wave
 from metacirc.assessment.metrics import metrics_table
-from metacirc.config import build_model, derive_seed, model_settings, validate_config
 from metacirc.filtering import apply_filter
 from metacirc.sampling import point_set_design, saltelli_design
 from metacirc.simulation import simulate_design
 from metacirc.splitting import split_pool
+from metacirc.study.entries import build_model, model_settings
+from metacirc.study.schema import validate_config
+from metacirc.study.seeds import derive_seed
 from metacirc.surrogates.registry import build_surrogate
 from metacirc.surrogates.threads import limit_threads
 from record import RESULTS_DIR, record

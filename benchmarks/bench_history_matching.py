@@ -48,7 +48,8 @@ from metacirc.analysis.history_matching_posterior import (
     patient_problem,
     shunt_predictive,
 )
-from metacirc.config import build_model, model_settings, validate_config
+from metacirc.study.entries import build_model, model_settings
+from metacirc.study.schema import validate_config
 from metacirc.surrogates.threads import limit_threads
 from record import record
 

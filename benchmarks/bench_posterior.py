@@ -24,8 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from metacirc.analysis.posterior import log_posterior_function, sample_posterior
 from metacirc.applications.posterior import ensemble_predictor, measurement_sigma
 from metacirc.applications.saved import load_largest
-from metacirc.config import validate_config
 from metacirc.io import read_table
+from metacirc.study.schema import validate_config
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 from record import record

@@ -44,8 +44,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from metacirc.analysis.uq import measurement_samples
 from metacirc.applications.uq import reference_least_squares
-from metacirc.config import derive_seed, validate_config
 from metacirc.models import load_model
+from metacirc.study.schema import validate_config
+from metacirc.study.seeds import derive_seed
 from record import record
 from scipy_uq_reference import scipy_reference
 

@@ -16,8 +16,9 @@ from metacirc.adaptive import (
     propose_wave,
     ranked_batch,
 )
-from metacirc.config import ConfigError, model_settings, validate_config
 from metacirc.parameters import parse_parameter_space
+from metacirc.study.entries import model_settings
+from metacirc.study.schema import ConfigError, validate_config
 
 
 def _space(ranged: bool = False):

@@ -15,7 +15,7 @@ from metacirc.applications.posterior import (
     measurement_prior_sigma,
     with_measured_inputs,
 )
-from metacirc.config import ConfigError, validate_config
+from metacirc.study.schema import ConfigError, validate_config
 from metacirc.surrogates.base import InputBound
 from metacirc.surrogates.registry import build_surrogate
 

@@ -7,19 +7,17 @@ import dataclasses
 
 import pytest
 import yaml
-from metacirc.config import (
-    SCHEMA_PATH,
-    ConfigError,
+from metacirc.study.checks import check_models
+from metacirc.study.entries import (
     build_model,
-    check_models,
-    derive_seed,
     enabled_models,
     is_user_model,
     model_settings,
     model_space,
     settings_from_dict,
-    validate_config,
 )
+from metacirc.study.schema import SCHEMA_PATH, ConfigError, validate_config
+from metacirc.study.seeds import derive_seed
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
@@ -133,7 +131,7 @@ def test_derived_seeds_are_stable_and_distinct():
 def test_model_settings_are_checked_against_the_parameter_spaces(
     study, field, allowed, repo, monkeypatch
 ):
-    from metacirc.config import check_models
+    from metacirc.study.checks import check_models
 
     config = validate_config(study)
     monkeypatch.chdir(repo)  # space files are relative to the working dir, as in Snakemake
@@ -144,8 +142,8 @@ def test_model_settings_are_checked_against_the_parameter_spaces(
 
 
 def test_the_schema_model_lists_come_from_the_catalog():
-    from metacirc.config import study_schema
     from metacirc.models.catalog import CATALOG
+    from metacirc.study.schema import study_schema
 
     schema = study_schema({"models": {"mine": {"simulator": {"callable": "m.py:f"}}}})
     entry = schema["properties"]["models"]["additionalProperties"]["properties"]

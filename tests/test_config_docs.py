@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 
 import yaml
-from metacirc.config import study_schema
 from metacirc.config_docs import REGENERATE, main, render_config_readme, render_repository_readme
+from metacirc.study.schema import study_schema
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))

@@ -8,7 +8,6 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from metacirc.config import ConfigError, check_models, model_settings, validate_config
 from metacirc.parameters import parse_parameter_space
 from metacirc.sampling import (
     design_metadata,
@@ -18,6 +17,9 @@ from metacirc.sampling import (
     study_design,
 )
 from metacirc.splitting import independent_test_rows
+from metacirc.study.checks import check_models
+from metacirc.study.entries import model_settings
+from metacirc.study.schema import ConfigError, validate_config
 from scipy.stats import qmc
 
 

@@ -14,17 +14,12 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from metacirc.config import (
-    ConfigError,
-    check_shards,
-    check_study_runs_something,
-    check_yaml_syntax,
-    validate_config,
-)
 from metacirc.models import load_model
 from metacirc.parameters import ParameterSpaceError
 from metacirc.simulation import simulate_design
 from metacirc.stale_lock import is_locked, runs_snakemake, snakemake_processes, unlock_if_stale
+from metacirc.study.checks import check_shards, check_study_runs_something
+from metacirc.study.schema import ConfigError, check_yaml_syntax, validate_config
 from workflow_copy import copy_workflow
 
 BIN = Path(sys.executable).parent
@@ -97,7 +92,7 @@ def test_yaml_syntax_error_in_the_study_config_is_a_few_lines_not_a_traceback(re
     result = _snakemake(["-n", "--configfile", "extra.yaml"], workdir)
     assert result.returncode != 0 and "Traceback" not in result.stdout + result.stderr
     check = subprocess.run(
-        [sys.executable, "-m", "metacirc.config", "extra.yaml", "config/config.yaml"],
+        [sys.executable, "-m", "metacirc.study.entries", "extra.yaml", "config/config.yaml"],
         cwd=workdir, capture_output=True, text=True, timeout=60,
     )
     assert check.returncode == 1

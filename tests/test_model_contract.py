@@ -17,17 +17,13 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from metacirc.config import (
-    ConfigError,
-    build_model,
-    check_models,
-    model_settings,
-    validate_config,
-)
 from metacirc.models import CATALOG, catalog, load_model
 from metacirc.models.base import INVALID_INPUT, OK, STATUSES
 from metacirc.parameters import ParameterSpaceError
 from metacirc.sampling import saltelli_design
+from metacirc.study.checks import check_models
+from metacirc.study.entries import build_model, model_settings
+from metacirc.study.schema import ConfigError, validate_config
 
 
 @pytest.fixture(scope="module", params=sorted(CATALOG))

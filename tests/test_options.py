@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-from metacirc.config import ConfigError, check_models, simulation_batch_size, validate_config
 from metacirc.models import CATALOG, MODEL_CONFIG_DIR, load_model
 from metacirc.models.catalog import check_interface
 from metacirc.models.options import (
@@ -21,6 +20,9 @@ from metacirc.models.options import (
     shipped_options,
 )
 from metacirc.parameters import SIGNAL_FIELDS, ParameterSpaceError, load_parameter_space
+from metacirc.study.checks import check_models
+from metacirc.study.entries import simulation_batch_size
+from metacirc.study.schema import ConfigError, validate_config
 from workflow_copy import copy_workflow
 
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
@@ -240,7 +242,8 @@ def test_the_study_check_compiles_no_model(repo):
     """The check runs at every job's parse: it must not import a model module (numba)."""
     script = (
         "import sys, yaml\n"
-        "from metacirc.config import check_models, validate_config\n"
+        "from metacirc.study.checks import check_models\n"
+        "from metacirc.study.schema import validate_config\n"
         "check_models(validate_config(yaml.safe_load(open('config/config.yaml'))))\n"
         "heavy = [m for m in sys.modules if m.startswith('metacirc.models.') and m.split('.')[2]"
         " in ('liver', 'pah', 'perfusion', 'solver', 'transport', 'components', 'jit')]\n"

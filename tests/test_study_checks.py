@@ -15,16 +15,14 @@ from pathlib import Path
 
 import pytest
 import yaml
-from metacirc.config import ConfigError, validate_config
-from metacirc.study_checks import (
+from metacirc.study.checks import (
     check_applications,
-    estimated_inputs,
-    inverse_entries,
     inverse_problems,
     sensitivity_problems,
-    uq_method,
     uq_problems,
 )
+from metacirc.study.roles import estimated_inputs, inverse_entries, uq_method
+from metacirc.study.schema import ConfigError, validate_config
 from workflow_copy import copy_workflow
 
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
@@ -267,10 +265,10 @@ def test_the_checks_import_neither_tensorflow_nor_numba(repo):
     """What check_applications loads beyond validate_config (which may load the models)."""
     code = (
         "import sys, yaml\n"
-        "from metacirc.config import validate_config\n"
+        "from metacirc.study.schema import validate_config\n"
         "config = validate_config(yaml.safe_load(open('config/config.yaml')))\n"
         "before = set(sys.modules)\n"
-        "from metacirc.study_checks import check_applications\n"
+        "from metacirc.study.checks import check_applications\n"
         "check_applications(config)\n"
         "heavy = [m for m in set(sys.modules) - before\n"
         "         if m.split('.')[0] in ('tensorflow', 'numba', 'keras')]\n"

@@ -4,13 +4,8 @@ check built on them, and the schema that follows the registry."""
 from __future__ import annotations
 
 import pytest
-from metacirc.config import (
-    SCHEMA_PATH,
-    ConfigError,
-    check_surrogates,
-    study_schema,
-    validate_config,
-)
+from metacirc.study.checks import check_surrogates
+from metacirc.study.schema import SCHEMA_PATH, ConfigError, study_schema, validate_config
 from metacirc.surrogates.registry import (
     METHODS,
     method_names,

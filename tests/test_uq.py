@@ -121,8 +121,8 @@ def test_the_0d_reference_matches_scipy_per_problem_with_fewer_runs():
     0.6 of the range when its start moves by 0.01: those are compared by their cost only.
     """
     from metacirc.applications.uq import reference_count, reference_least_squares
-    from metacirc.config import validate_config
     from metacirc.models import load_model
+    from metacirc.study.schema import validate_config
     from scipy_uq_reference import scipy_reference
 
     uq = validate_config({})["uq"]

@@ -464,11 +464,11 @@ def test_a_per_sample_callable_runs_in_its_own_environment(tmp_path):
 
 
 def _settings(target: str, batched: bool = True, options: dict | None = None):
-    from metacirc.config import ModelSettings
+    from metacirc.study.entries import ModelSettings
 
     fields = {f.name for f in dataclasses.fields(ModelSettings)}
     if "simulator" not in fields:
-        pytest.skip("metacirc.config.ModelSettings has no simulator field yet (H1)")
+        pytest.skip("metacirc.study.entries.ModelSettings has no simulator field yet (H1)")
     return ModelSettings(name="toy", variant=None, space_file=f"{HERE}/toy.yaml",
                          options=options or {},
                          simulator={"callable": target, "batched": batched})

@@ -362,8 +362,8 @@ def render_config_readme(schema: dict[str, Any], models_dir: Path) -> str:
 
 def render_repository_readme() -> str:
     """The README for this repository's schema (its model lists filled in from the
-    catalog, :func:`metacirc.config.study_schema`) and ``config/models``."""
-    from metacirc.config import study_schema
+    catalog, :func:`metacirc.study.schema.study_schema`) and ``config/models``."""
+    from metacirc.study.schema import study_schema
 
     return render_config_readme(study_schema(), MODELS_DIR)
 

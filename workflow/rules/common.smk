@@ -5,38 +5,36 @@ import functools
 from pathlib import Path
 from types import SimpleNamespace
 
+from metacirc.adaptive import AdaptiveSettings
 from metacirc.cluster_resources import ResourceTable, growing
-from metacirc.models.user.spec import simulator_warnings
-from metacirc.surrogates.registry import role_method
-from metacirc import study_checks
-from metacirc.study_checks import check_applications, uq_method
-from metacirc.config import (
-    ConfigError,
-    check_models,
-    check_shards,
-    check_study_runs_something,
-    check_surrogates,
-    derive_seed,
+from metacirc.parameters import load_parameter_space
+from metacirc.study import roles
+from metacirc.study.checks import check_study
+from metacirc.study.entries import (
     enabled_models,
+    model_of,
     model_settings,
     space_file_of,
     surrogate_methods,
-    user_entries,
-    validate_config,
 )
+from metacirc.study.roles import estimated_inputs
+from metacirc.study.schema import validate_config
+from metacirc.study.seeds import derive_seed
 
-# The schema was checked by `validate` in the Snakefile; this fills nested defaults too,
-# and checks variants, option keys and filter ranges against the parameter-space files.
+# The schema was checked by `validate` in the Snakefile; this fills nested defaults too.
 CONFIG = validate_config(config)
-check_models(CONFIG)
-check_surrogates(CONFIG)
-check_study_runs_something(CONFIG)
-for warning in check_applications(CONFIG):  # sensitivity, inverse, uq (raises on a problem)
+
+
+scattergather:
+    simulate=CONFIG["simulation"]["shards"],
+
+
+# Every check the schema cannot make (metacirc.study.checks.check_study): variants, option
+# keys and filter ranges against the parameter-space files, the methods' settings, the
+# application sections, and the shard count in force (`--set-scatter simulate=K` replaces
+# simulation.shards); raises on a problem, returns the warnings.
+for warning in check_study(CONFIG, len(scatter.simulate("{scatteritem}"))):
     logger.warning(warning)
-for _entry in user_entries(CONFIG):  # a command without {inputs}/{outputs}: allowed, but say so
-    for warning in simulator_warnings(CONFIG["models"][_entry]["simulator"],
-                                      f"models.{_entry}.simulator"):
-        logger.warning(warning)
 MODELS = enabled_models(CONFIG)
 SWEPT_METHODS = {model: surrogate_methods(CONFIG, model) for model in MODELS}
 CONDA_ENV = "../../envs/metacirc.yaml"
@@ -67,14 +65,6 @@ def measured(rule, resource, study_field=None):
 MODEL_FIELDS = ("name", "variant", "space_file", "options", "simulator")
 
 
-scattergather:
-    simulate=CONFIG["simulation"]["shards"],
-
-
-# The shard count in force (`--set-scatter simulate=K` replaces simulation.shards): none is
-# an error, more than an entry's runs a warning.
-for warning in check_shards(CONFIG, len(scatter.simulate("{scatteritem}"))):
-    logger.warning(warning)
 
 
 def _any_of(names):
@@ -94,8 +84,6 @@ SAMPLED_ENTRIES = _any_of(
 
 def adaptive_waves(model):
     """Number of waves of an adaptive entry's design (wave 0 included)."""
-    from metacirc.adaptive import AdaptiveSettings
-
     return AdaptiveSettings.from_config(model_settings(CONFIG, model).adaptive).waves
 
 
@@ -202,38 +190,20 @@ def assessment_targets(model):
 UQ = CONFIG["uq"]  # checked by check_applications above
 
 
-def role_of(model, role):
-    """The entry's swept method that serves ``role`` (metacirc.surrogates.registry.ROLES),
-    or None."""
-    return role_method(role, SWEPT_METHODS.get(model, []))
-
-
 def signal_method(model):
-    """The signal metamodel of a model: its first swept method that predicts the signal
-    and is differentiable (lstm before nn_signal in the default order), else any method
-    that predicts the signal (the registry's role ``signal``)."""
-    return role_of(model, "signal")
+    """The signal metamodel of an entry (metacirc.study.roles.signal_method), or None."""
+    return roles.signal_method(SWEPT_METHODS.get(model, []))
 
 
 def sensitivity_surrogates(wildcards):
-    """The metamodels of the Sobol' study: the first swept differentiable scalar metamodel
-    (a network, cheap on a large Saltelli design), every scalar one with analytic indices
-    (PCE), and the signal metamodel."""
-    from metacirc.surrogates.registry import methods_serving
-
-    swept = SWEPT_METHODS.get(wildcards.model, [])
-    sampled = methods_serving(swept, targets="scalars", differentiable=True, analytic_sobol=False)
-    methods = sampled[:1] + methods_serving(swept, targets="scalars", analytic_sobol=True)
-    if signal_method(wildcards.model):
-        methods.append(signal_method(wildcards.model))
+    """The metamodels of the Sobol' study (metacirc.study.roles.sensitivity_methods)."""
+    methods = roles.sensitivity_methods(SWEPT_METHODS.get(wildcards.model, []))
     return [f"results/{wildcards.model}/surrogates/{m}" for m in methods]
 
 
 @functools.cache
 def model_has_signal(model):
     """Whether the entry's model has a signal output (its parameter-space file, read once)."""
-    from metacirc.parameters import load_parameter_space
-
     return any(o.size > 1 for o in load_parameter_space(space_file_of(CONFIG, model)).outputs)
 
 
@@ -252,13 +222,13 @@ def sensitivity_params(wildcards):
 def inverse_method(model):
     """The metamodel of the inverse check: the first swept differentiable method that
     predicts the model's signal (a model with an output of size > 1) or its scalars
-    (metacirc.study_checks.inverse_method, once per entry)."""
-    return study_checks.inverse_method(CONFIG, model)
+    (metacirc.study.roles.inverse_method, once per entry)."""
+    return roles.inverse_method(CONFIG, model)
 
 
 def uq_surrogate(role):
     """Input function: the metamodel folder the UQ loads for ``uq.<role>`` (nn where swept)."""
-    return lambda wildcards: f"results/{UQ[role]}/surrogates/{uq_method(CONFIG, UQ[role])}"
+    return lambda wildcards: f"results/{UQ[role]}/surrogates/{roles.uq_method(CONFIG, UQ[role])}"
 
 
 def inverse_options(wildcards):
@@ -310,8 +280,8 @@ def uq_outputs():
 
 @functools.cache
 def inverse_entries():
-    """The entries whose inverse check runs (metacirc.study_checks.inverse_entries)."""
-    return study_checks.inverse_entries(CONFIG)
+    """The entries whose inverse check runs (metacirc.study.roles.inverse_entries)."""
+    return roles.inverse_entries(CONFIG)
 
 
 #: scheduling priorities (Snakemake runs the ready job of highest priority first; it does
@@ -340,10 +310,6 @@ def fit_priority(wildcards):
 
 def cost_entries(wildcards=None):
     """What the cost tables read for each study entry (paths relative to the work dir)."""
-    from metacirc.config import model_of
-    from metacirc.parameters import load_parameter_space
-    from metacirc.study_checks import estimated_inputs
-
     entries = {}
     for model in MODELS:
         space = load_parameter_space(space_file_of(CONFIG, model))

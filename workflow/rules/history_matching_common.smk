@@ -13,8 +13,6 @@ def hm_report(name, caption, label):
 
 def design_runs_of(model):
     """0D runs of an entry's design (an adaptive one's budget)."""
-    from metacirc.parameters import load_parameter_space
-
     space = load_parameter_space(space_file_of(CONFIG, model))
     return model_settings(CONFIG, model).runs(len(space.sampled_inputs))
 

@@ -1,5 +1,5 @@
 # Helpers of the posterior, identifiability and clinical-inverse rules (posterior.smk);
-# their settings are checked with the rest of the study (metacirc.study_checks).
+# their settings are checked with the rest of the study (metacirc.study.checks).
 
 POSTERIOR = CONFIG["posterior"]
 IDENTIFIABILITY = CONFIG["identifiability"]
@@ -8,9 +8,9 @@ INVERSE_SOLVER = {k: CONFIG["inverse"][k]
 
 
 def posterior_emulator(wildcards):
-    """The likelihood's metamodel (metacirc.study_checks.posterior_emulator): the pre
+    """The likelihood's metamodel (metacirc.study.roles.posterior_emulator): the pre
     entry's ensemble where swept and posterior.emulator_variance, else the UQ's NN."""
-    entry, method = study_checks.posterior_emulator(CONFIG)
+    entry, method = roles.posterior_emulator(CONFIG)
     return f"results/{entry}/surrogates/{method}"
 
 

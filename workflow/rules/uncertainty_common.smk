@@ -3,10 +3,9 @@
 
 
 def std_methods(model):
-    """The entry's swept scalar metamodels with a predictive std (registry: predicts_std)."""
-    from metacirc.surrogates.registry import methods_serving
-
-    return methods_serving(SWEPT_METHODS.get(model, []), targets="scalars", predicts_std=True)
+    """The entry's swept scalar metamodels with a predictive std
+    (metacirc.study.roles.spread_methods)."""
+    return roles.spread_methods(SWEPT_METHODS.get(model, []))
 
 
 def std_surrogates(wildcards):
@@ -19,15 +18,20 @@ def std_labels(figure):
                               "method": ", ".join(std_methods(wildcards.model))}
 
 
+def ensemble_method(model):
+    """The entry's ensemble of the Sobol' spread (metacirc.study.roles.ensemble_method)."""
+    return roles.ensemble_method(SWEPT_METHODS.get(model, []))
+
+
 def ensemble_surrogate(wildcards):
     """The metamodel of the ensemble Sobol' study (the registry's role ``ensemble_sobol``)."""
-    return f"results/{wildcards.model}/surrogates/{role_of(wildcards.model, 'ensemble_sobol')}"
+    return f"results/{wildcards.model}/surrogates/{ensemble_method(wildcards.model)}"
 
 
 def ensemble_labels(figure):
     """Report labels of an ensemble Sobol' result: the entry, the ensemble, the figure."""
     return lambda wildcards: {"model": wildcards.model, "figure": figure,
-                              "method": role_of(wildcards.model, "ensemble_sobol")}
+                              "method": ensemble_method(wildcards.model)}
 
 
 def ensemble_entries():
@@ -35,7 +39,7 @@ def ensemble_entries():
     a Saltelli design (the study checks the ensemble's intervals against its 0D indices)."""
     if not CONFIG["sensitivity"]["enabled"]:
         return []
-    return [model for model in MODELS if role_of(model, "ensemble_sobol")
+    return [model for model in MODELS if ensemble_method(model)
             and model_settings(CONFIG, model).is_saltelli]
 
 

@@ -72,7 +72,7 @@ properties:
           type: array
           uniqueItems: true
           items:
-            type: string  # one of the registered methods (metacirc.config.study_schema)
+            type: string  # one of the registered methods (metacirc.study.schema.study_schema)
           description: This entry's metamodel methods; default surrogates.methods.
         filter_ranges:
           type: object
@@ -283,7 +283,7 @@ properties:
         type: array
         uniqueItems: true
         items:
-          type: string  # one of the registered methods (metacirc.config.study_schema)
+          type: string  # one of the registered methods (metacirc.study.schema.study_schema)
         default: [nn, nn_paper, pce, gp, lstm, nn_signal]
         description: >
           Methods to sweep. nn, nn_paper, pce, gp and nn_ensemble (five NNs: mean and a
@@ -294,7 +294,7 @@ properties:
         type: object
         default: {}
         propertyNames:
-          type: string  # one of the registered methods (metacirc.config.study_schema)
+          type: string  # one of the registered methods (metacirc.study.schema.study_schema)
         additionalProperties:
           type: object
         description: >

@@ -4,12 +4,12 @@ import json
 from pathlib import Path
 
 from metacirc.adaptive import AdaptiveSettings, assemble_waves
-from metacirc.config import build_model, settings_from_dict
 from metacirc.io import read_table, write_json, write_table
 from metacirc.plots.adaptive import plot_waves
 from metacirc.rule_logging import log_to
 from metacirc.sampling import design_metadata
 from metacirc.simulation import status_counts
+from metacirc.study.entries import build_model, settings_from_dict
 
 log = log_to(snakemake.log[0])
 settings = settings_from_dict(snakemake.params.settings)

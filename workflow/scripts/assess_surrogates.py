@@ -12,10 +12,10 @@ from metacirc.assessment.tables import (
     worst_samples,
     write_metrics_latex,
 )
-from metacirc.config import build_model, settings_from_dict
 from metacirc.io import read_table, write_table
 from metacirc.plots.metamodels import plot_metric_curves
 from metacirc.rule_logging import log_to
+from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.registry import METHODS
 
 log = log_to(snakemake.log[0])

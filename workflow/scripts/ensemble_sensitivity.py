@@ -10,9 +10,9 @@ from pathlib import Path
 
 from metacirc.applications.saved import load_largest
 from metacirc.applications.uncertainty import ensemble_sensitivity
-from metacirc.config import build_model, settings_from_dict
 from metacirc.io import read_table, write_json, write_table
 from metacirc.plots.uncertainty import plot_ensemble_sobol
+from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.threads import limit_threads
 
 limit_threads(snakemake.threads)

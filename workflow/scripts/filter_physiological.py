@@ -1,10 +1,10 @@
 """Rule filter_physiological: flag physiological samples, report what each range removed."""
 
-from metacirc.config import build_model, settings_from_dict
 from metacirc.filtering import apply_filter
 from metacirc.io import read_table, write_table
 from metacirc.plots.filter import plot_filter_report
 from metacirc.rule_logging import log_to
+from metacirc.study.entries import build_model, settings_from_dict
 
 log = log_to(snakemake.log[0])
 settings = settings_from_dict(snakemake.params.settings)

@@ -8,8 +8,9 @@ log = log_to(snakemake.log[0])  # first: libraries log to it from their import o
 import json
 
 from metacirc.assessment.sweep import run_sweep
-from metacirc.config import build_model, derive_seed, settings_from_dict
 from metacirc.io import read_table, write_json, write_table
+from metacirc.study.entries import build_model, settings_from_dict
+from metacirc.study.seeds import derive_seed
 from metacirc.surrogates.threads import limit_threads
 
 limit_threads(snakemake.threads)

@@ -4,10 +4,10 @@ import dataclasses
 
 import numba
 from metacirc.analysis.morris import MorrisSettings, morris_screening
-from metacirc.config import build_model, settings_from_dict, simulation_batch_size
 from metacirc.io import write_table
 from metacirc.plots.morris import plot_morris_ranking
 from metacirc.rule_logging import log_to
+from metacirc.study.entries import build_model, settings_from_dict, simulation_batch_size
 
 log = log_to(snakemake.log[0])
 numba.set_num_threads(snakemake.threads)

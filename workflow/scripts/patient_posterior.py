@@ -11,9 +11,9 @@ from metacirc.analysis.posterior import outcome_comparison
 from metacirc.applications.posterior import patient_posterior, two_step_outcomes
 from metacirc.applications.saved import load_largest
 from metacirc.applications.uq import PANT_2022
-from metacirc.config import build_model, settings_from_dict
 from metacirc.io import read_table, write_json, write_table
 from metacirc.plots.posterior import plot_pairs, plot_predictive, plot_profiles
+from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 

@@ -4,10 +4,10 @@ import json
 from pathlib import Path
 
 import numpy as np
-from metacirc.config import model_space, settings_from_dict
 from metacirc.io import read_table
 from metacirc.plots.metamodels import plot_signal_error, plot_signal_examples
 from metacirc.rule_logging import log_to
+from metacirc.study.entries import model_space, settings_from_dict
 from metacirc.surrogates.registry import METHODS
 
 log = log_to(snakemake.log[0])

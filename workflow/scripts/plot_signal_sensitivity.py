@@ -1,10 +1,10 @@
 """Rule plot_signal_sensitivity: Sobol' indices of each input against time for a signal."""
 
 import numpy as np
-from metacirc.config import model_space, settings_from_dict
 from metacirc.io import read_table
 from metacirc.plots.sensitivity import plot_signal_indices
 from metacirc.rule_logging import log_to
+from metacirc.study.entries import model_space, settings_from_dict
 
 log = log_to(snakemake.log[0])
 space = model_space(settings_from_dict(snakemake.params.settings))

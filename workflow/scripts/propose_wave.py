@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pandas as pd
 from metacirc.adaptive import AdaptiveSettings, propose_wave
-from metacirc.config import build_model, settings_from_dict
 from metacirc.io import read_table, write_json, write_table
 from metacirc.splitting import independent_test_rows
+from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.threads import limit_threads
 
 limit_threads(snakemake.threads)

@@ -1,9 +1,9 @@
 """Rule sample_design: the design of one study entry (saltelli, sobol or lhs)."""
 
-from metacirc.config import build_model, settings_from_dict
 from metacirc.io import write_json, write_table
 from metacirc.rule_logging import log_to
 from metacirc.sampling import design_metadata, study_design
+from metacirc.study.entries import build_model, settings_from_dict
 
 log = log_to(snakemake.log[0])
 settings = settings_from_dict(snakemake.params.settings)

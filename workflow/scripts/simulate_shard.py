@@ -1,10 +1,10 @@
 """Rule simulate_shard: simulate one shard of a model's design."""
 
 import numba
-from metacirc.config import build_model, settings_from_dict, simulation_batch_size
 from metacirc.io import read_table, write_table
 from metacirc.rule_logging import log_to
 from metacirc.simulation import simulate_design
+from metacirc.study.entries import build_model, settings_from_dict, simulation_batch_size
 
 log = log_to(snakemake.log[0])
 numba.set_num_threads(min(snakemake.threads, numba.config.NUMBA_NUM_THREADS))

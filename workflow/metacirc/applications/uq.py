@@ -62,7 +62,7 @@ def check_uq_settings(uq: dict[str, Any], pre: Surrogate, post: Surrogate) -> No
     """Measurements must be outputs of the pre-intervention NN, ``fixed_inputs`` inputs of
     it and ``intervention`` inputs of the post-intervention NN, inside their bounds.
 
-    The same rules as :func:`metacirc.study_checks.uq_problems`, which checks the study
+    The same rules as :func:`metacirc.study.checks.uq_problems`, which checks the study
     before any job; here they hold the NNs actually loaded to them.
     """
     for name in uq["measurements"]:

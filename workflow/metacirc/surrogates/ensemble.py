@@ -43,6 +43,7 @@ import numpy as np
 import pandas as pd
 
 from metacirc.io import atomic_path
+from metacirc.study.seeds import derive_seed
 from metacirc.surrogates.base import BatchedPredictor, Surrogate, SurrogateInputError
 from metacirc.surrogates.calibration import SpreadCalibration
 
@@ -55,16 +56,12 @@ ENSEMBLE_SETTINGS = ("members", "calibration_fraction", "sizes")
 
 def member_seed(seed: int, k: int) -> int:
     """The seed of member ``k`` of an ensemble of seed ``seed``."""
-    from metacirc.config import derive_seed
-
     return derive_seed(seed, "member", str(k))
 
 
 def calibration_rows(n: int, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Seeded, sorted indices of the fitting and calibration rows of ``n`` training rows:
     ``round(fraction·n)`` held out, at least one, and at least two left to fit."""
-    from metacirc.config import derive_seed
-
     if n < 3:
         raise SurrogateInputError(
             f"nn_ensemble: {n} training rows; at least 3 are needed (2 to fit, 1 to calibrate)"

@@ -8,7 +8,7 @@ name for a class with other defaults (``nn_paper`` is the ``nn`` class with the 
 64-32-32 ReLU network). The config check, the sweep, the rules and the plots read the
 methods, their capabilities and their settings from here, never a method's name; the
 schema's lists of allowed methods are filled in from :func:`method_names`
-(:func:`metacirc.config.study_schema`). A *role* (:data:`ROLES`) says which swept method
+(:func:`metacirc.study.schema.study_schema`). A *role* (:data:`ROLES`) says which swept method
 serves an application (the UQ, the inverse check, the posterior's emulator, the signal),
 in order of preference: the rules' helpers and the study checks both ask
 :func:`role_method`.
@@ -220,7 +220,7 @@ class Role:
 
 
 #: Role -> which method serves it. The rules (``workflow/rules/common.smk``) and the study
-#: checks (:mod:`metacirc.study_checks`) read the choice from here, never a method's name.
+#: checks (:mod:`metacirc.study.checks`) read the choice from here, never a method's name.
 ROLES: dict[str, Role] = {
     "uq": Role("the patient UQ's metamodel of each entry (and the posterior's without "
                "emulator variance): the default network where swept, else the first "

@@ -105,7 +105,7 @@ def _instantiate(cls: type[Model], space: ParameterSpace) -> Model:
 
 
 def build_user_model(settings: Any, threads: int = 1, workdir: str | Path = ".") -> UserModel:
-    """The :class:`UserModel` of a study entry's settings (``metacirc.config.ModelSettings``
+    """The :class:`UserModel` of a study entry's settings (``metacirc.study.entries.ModelSettings``
     with a ``simulator`` block); ``threads`` is the job's thread count."""
     raw = getattr(settings, "simulator", None)
     entry = settings.name

@@ -1,16 +1,22 @@
-"""Parse-time checks of a study's application sections: ``sensitivity``, ``inverse``, ``uq``.
+"""Parse-time checks of a study: what the schema cannot check because it needs the
+parameter-space files, the catalog or the registry.
 
-What the schema cannot check because it needs the parameter-space files: that a bar-chart
-output, a UQ measurement or a held input names an output or input of the right study
-entry, that held values lie inside their input's bounds, that the UQ's two entries are the
-pre- and post-intervention variants of Model 2 with a differentiable metamodel, and which
-inverse checks will run. :func:`check_applications` runs them all before any job (the
-workflow calls it from ``workflow/rules/common.smk``) and raises one
-:class:`~metacirc.config.ConfigError` listing every problem, each naming its config field
-and what it allows, and returns the warnings (what is allowed but worth a word); the
-``*_problems`` functions return the lines themselves.
+:func:`check_study` is the one entry point (the workflow calls it from
+``workflow/rules/common.smk`` once the config is validated): each entry's model, variant,
+parameter-space file, options, filter ranges, design and user-model ``simulator:`` block
+(:func:`check_models`), the methods' setting overrides (:func:`check_surrogates`), that
+the study runs something, the shard count, and the application sections ``sensitivity``,
+``inverse``, ``uq``, ``posterior``, ``identifiability`` and ``history_matching``
+(:func:`check_applications`: that a bar-chart output, a UQ measurement or a held input
+names an output or input of the right study entry, that held values lie inside their
+input's bounds, that the UQ's two entries are the pre- and post-intervention variants of
+Model 2 with a differentiable metamodel, and which inverse checks will run). Each raises
+one :class:`~metacirc.study.schema.ConfigError` listing every problem, each naming its
+config field and what it allows, and returns the warnings (what is allowed but worth a
+word); the ``*_problems`` functions return the lines themselves.
 
-Light on purpose: reads the parameter-space files only (no TensorFlow, no numba).
+Light on purpose: reads the parameter-space files only (no model is compiled, no
+TensorFlow, no numba).
 """
 
 from __future__ import annotations
@@ -18,74 +24,36 @@ from __future__ import annotations
 import itertools
 from typing import Any
 
-from metacirc.config import (
-    SCHEMA_PATH,
-    ConfigError,
+from metacirc.adaptive import adaptive_problems
+from metacirc.analysis.history_matching import HistoryMatchingSettings
+from metacirc.models.catalog import CATALOG, check_interface
+from metacirc.models.options import OptionError, settle_space_options
+from metacirc.models.user.spec import simulator_problems, simulator_warnings
+from metacirc.parameters import Parameter, ParameterSpace, ParameterSpaceError, load_parameter_space
+from metacirc.study.entries import (
     enabled_models,
+    is_user_model,
     model_of,
     model_settings,
     space_file_of,
     surrogate_methods,
+    variants_of,
 )
-from metacirc.parameters import Parameter, ParameterSpace, ParameterSpaceError, load_parameter_space
+from metacirc.study.roles import (
+    entry_space,
+    estimated_inputs,
+    inverse_entries,
+    inverse_role,
+    uq_method,
+)
+from metacirc.study.schema import ConfigError, schema_default, user_entries
+from metacirc.surrogates.registry import ROLES, setting_problems
 
 #: The model the patient UQ runs on, and the variant each of its two roles needs.
 UQ_MODEL = "pah"
 UQ_ROLES = {"pre_model": "pre", "post_model": "post"}
 #: The post-intervention outputs the UQ's comparison with Pant et al. 2022 reads.
 UQ_COMPARED_OUTPUTS = ("qp_qs_ratio", "lv_stroke_volume", "rv_stroke_volume")
-
-
-def _space(config: dict[str, Any], key: str) -> ParameterSpace | None:
-    """The parameter-space file of study entry ``key``; None when it does not load (that
-    is :func:`metacirc.config.check_models`' error to report)."""
-    try:
-        return load_parameter_space(space_file_of(config, key))
-    except (ParameterSpaceError, OSError):
-        return None
-
-
-def uq_method(config: dict[str, Any], key: str) -> str | None:
-    """The metamodel the patient UQ loads for study entry ``key`` (the registry's role
-    ``uq``: ``nn`` where swept, else the entry's first differentiable scalar method);
-    None if it sweeps none."""
-    from metacirc.surrogates.registry import role_method
-
-    return role_method("uq", surrogate_methods(config, key))
-
-
-def posterior_emulator(config: dict[str, Any]) -> tuple[str, str | None]:
-    """The study entry and metamodel of the posterior's likelihood: the pre-intervention
-    entry's method with its own predictive variance (the registry's role
-    ``emulator_variance``) where swept and ``posterior.emulator_variance``, else its UQ
-    metamodel (:func:`uq_method`)."""
-    from metacirc.surrogates.registry import role_method
-
-    key = config["uq"]["pre_model"]
-    if config["posterior"]["emulator_variance"]:
-        method = role_method("emulator_variance", surrogate_methods(config, key))
-        if method is not None:
-            return key, method
-    return key, uq_method(config, key)
-
-
-def _inverse_role(space: ParameterSpace) -> str:
-    """The registry's role of the inverse check on a model: ``inverse_signal`` for a model
-    with a signal output (size > 1), else ``inverse_scalars``."""
-    return "inverse_signal" if any(o.size > 1 for o in space.outputs) else "inverse_scalars"
-
-
-def inverse_method(config: dict[str, Any], key: str) -> str | None:
-    """The metamodel of the synthetic inverse check of entry ``key``: the first swept
-    differentiable method that predicts the model's signal (an output of size > 1) or,
-    for a model without one, its scalars; None when the entry sweeps none (common.smk's
-    ``inverse_method`` calls this)."""
-    from metacirc.surrogates.registry import role_method
-
-    space = _space(config, key)
-    if space is None:
-        return None
-    return role_method(_inverse_role(space), surrogate_methods(config, key))
 
 
 def _bounds_text(parameter: Parameter) -> str:
@@ -153,11 +121,9 @@ def _uq_entry_problems(
     if own != variant:
         return [f"{where} is model {UQ_MODEL} with variant {own}; the {role} must have "
                 f"variant {variant} (models.{key}.variant; {hint})"], None
-    space = _space(config, key)
+    space = entry_space(config, key)
     if space is None:
         return [], None
-    from metacirc.surrogates.registry import ROLES
-
     if uq_method(config, key) is None:
         swept = surrogate_methods(config, key)
         why = "surrogates.enabled is false" if not config["surrogates"]["enabled"] else (
@@ -232,7 +198,7 @@ def sensitivity_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
             continue
         if key not in entries:
             continue  # a disabled entry: nothing to plot
-        space = _space(config, key)
+        space = entry_space(config, key)
         if space is None:
             continue
         outputs = [o.name for o in space.scalar_outputs]
@@ -243,36 +209,6 @@ def sensitivity_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
                 f"{outputs}"
             )
     return problems, warnings
-
-
-def _schema_default(*path: str) -> Any:
-    import yaml
-
-    node = yaml.safe_load(SCHEMA_PATH.read_text(encoding="utf-8"))
-    for key in path:
-        node = node["properties"][key]
-    return node.get("default")
-
-
-def inverse_entries(config: dict[str, Any]) -> list[str]:
-    """The study entries whose synthetic inverse check runs: those of ``inverse.models``
-    that are enabled study entries with a metamodel it can use."""
-    if not config["inverse"]["enabled"]:
-        return []
-    entries = enabled_models(config)
-    return [k for k in config["inverse"]["models"]
-            if k in entries and inverse_method(config, k) is not None]
-
-
-def estimated_inputs(entry: dict[str, Any], space: ParameterSpace) -> list[str]:
-    """The inputs the inverse check of an entry estimates, in the order of the space:
-    ``estimate`` of its ``inverse.entries`` settings, default every sampled input not in
-    ``fixed``."""
-    if entry.get("estimate") is not None:
-        chosen = set(entry["estimate"])
-    else:
-        chosen = {p.name for p in space.sampled_inputs} - set(entry.get("fixed", {}))
-    return [p.name for p in space.sampled_inputs if p.name in chosen]
 
 
 def _inverse_entry_problems(
@@ -333,10 +269,8 @@ def inverse_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
         elif key not in entries:
             warnings.append(f"{where} has enabled: false; its inverse check is skipped")
         elif key not in running:
-            from metacirc.surrogates.registry import ROLES
-
-            space = _space(config, key)
-            signal = space is not None and _inverse_role(space) == "inverse_signal"
+            space = entry_space(config, key)
+            signal = space is not None and inverse_role(space) == "inverse_signal"
             role = ROLES["inverse_signal" if signal else "inverse_scalars"]
             such_as = " or ".join(role.candidates())
             needs = (f"a differentiable signal metamodel such as {such_as} (its model has a "
@@ -348,9 +282,9 @@ def inverse_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
             warnings.append(f"{where} has no metamodel the inverse check can use: it needs "
                             f"{needs} and {why}; its inverse check is skipped")
     fraction = config["split"]["test_fraction"]
-    default_entries = _schema_default("inverse", "entries") or {}
+    default_entries = schema_default("inverse", "entries") or {}
     for key in running:
-        space = _space(config, key)
+        space = entry_space(config, key)
         if space is None:
             continue
         settings = model_settings(config, key)
@@ -383,7 +317,7 @@ def check_applications(config: dict[str, Any]) -> list[str]:
     against the parameter-space files; return the warnings.
 
     Raises :class:`ConfigError` listing every problem at once, each naming its config
-    field and what it allows (the style of :func:`metacirc.config.check_models`).
+    field and what it allows (the style of :func:`metacirc.study.checks.check_models`).
     """
     sensitivity, sensitivity_warnings = sensitivity_problems(config)
     inverse, inverse_warnings = inverse_problems(config)
@@ -398,8 +332,6 @@ def history_matching_problems(config: dict[str, Any]) -> list[str]:
     """What in the ``history_matching`` section cannot run: its settings' relations (the
     candidates below a wave, the burn-in past the steps, too few walkers), each naming its
     config field."""
-    from metacirc.analysis.history_matching import HistoryMatchingSettings
-
     section = config["history_matching"]
     problems = []
     try:
@@ -453,3 +385,223 @@ def posterior_problems(config: dict[str, Any]) -> list[str]:
             problems.append("config field identifiability.clinical.held: holds the target "
                             f"{clinical['target']!r}, which is to be estimated")
     return problems
+
+
+def check_study_runs_something(config: dict[str, Any]) -> None:
+    """A validated study must run something: an enabled entry of ``models`` or Morris'
+    screening. A study with every entry ``enabled: false`` is a :class:`ConfigError`."""
+    if enabled_models(config) or config["morris"]["enabled"]:
+        return
+    raise ConfigError(
+        f"config field models: every entry has enabled: false ({sorted(config['models'])}) "
+        f"and morris.enabled is false, so the study would run nothing; enable an entry "
+        f"(remove its enabled: false) or the Morris screening"
+    )
+
+
+def check_shards(config: dict[str, Any], shards: int) -> list[str]:
+    """Check the number of simulation shards of a validated study; return warnings.
+
+    ``shards`` is the count in force: ``simulation.shards``, or Snakemake's
+    ``--set-scatter simulate=K``. Fewer than one shard is a :class:`ConfigError` (nothing
+    would be simulated); more shards than an entry has runs is a warning naming the entry,
+    since the extra shard jobs are empty.
+    """
+    configured = config["simulation"]["shards"]
+    origin = (
+        "config field simulation.shards" if shards == configured
+        else f"--set-scatter simulate={shards} (config field simulation.shards is {configured})"
+    )
+    if shards < 1:
+        raise ConfigError(
+            f"{origin}: {shards} simulation shards would simulate nothing; "
+            f"give at least 1 (at most the number of runs of each study entry)"
+        )
+    warnings = []
+    for key in enabled_models(config):
+        settings = model_settings(config, key)
+        space = load_parameter_space(space_file_of(config, key))
+        runs = settings.runs(len(space.sampled_inputs))
+        if shards > runs:
+            warnings.append(
+                f"{origin}: {shards} shards for the {runs} runs of study entry {key}, so "
+                f"{shards - runs} of its shard jobs will be empty; {runs} shards or fewer "
+                f"would do"
+            )
+    return warnings
+
+
+def _user_entry_problems(config: dict[str, Any], key: str) -> list[str]:
+    """What makes user-model entry ``key`` unusable before its file is read: a ``model:``,
+    a key that is a built-in model's name, a missing ``space_file``."""
+    own = config["models"][key]
+    where = f"config field models.{key}"
+    problems = []
+    if own.get("model") is not None:
+        problems.append(
+            f"{where}.model: an entry with simulator: is a user model and names no built-in "
+            f"model; remove model: (or simulator:, to run the built-in model "
+            f"{own['model']!r})"
+        )
+    if key in CATALOG:
+        problems.append(
+            f"{where}: {key!r} is a built-in model, so a user model (an entry with "
+            f"simulator:) cannot take its name; give the entry a key of its own (built-in "
+            f"models are {sorted(CATALOG)})"
+        )
+    if not own.get("space_file"):
+        problems.append(
+            f"{where}.space_file: a user model (an entry with simulator:) must name its "
+            f"parameter-space file (a YAML file in the format of config/models/*.yaml, "
+            f"relative to the working directory)"
+        )
+    return problems
+
+
+def design_problems(config: dict[str, Any], key: str) -> list[str]:
+    """What is wrong with entry ``key``'s ``design`` block that the schema cannot say: a
+    point-set scheme (sobol, lhs) without ``runs``, ``runs`` beside a saltelli design
+    (whose size comes from ``base_samples``), an adaptive design without ``initial``,
+    ``batch`` or ``budget`` or with a budget below ``initial``, or an adaptive setting
+    under another scheme."""
+    design = config["models"][key].get("design") or {}
+    scheme = design.get("scheme", "saltelli")
+    where = f"config field models.{key}.design"
+    adaptive_keys = ("initial", "batch", "budget", "candidates", "target", "emulator_runs")
+    if scheme == "adaptive":
+        missing = [k for k in ("initial", "batch", "budget") if design.get(k) is None]
+        if missing:
+            return [f"{where}.{k}: an 'adaptive' design needs {k} (an integer; see "
+                    f"config/README.md)" for k in missing]
+        if design.get("runs") is not None:
+            return [f"{where}.runs: an 'adaptive' design spends budget, not runs; remove runs"]
+        return [f"config field {problem}"
+                for problem in adaptive_problems(design, f"models.{key}.design")]
+    stray = [k for k in adaptive_keys if design.get(k) is not None]
+    if stray:
+        return [f"{where}.{stray[0]}: only an 'adaptive' design takes {stray[0]} (scheme is "
+                f"{scheme!r}); remove it, or choose scheme 'adaptive'"]
+    if scheme != "saltelli" and design.get("runs") is None:
+        return [f"{where}.runs: a {scheme!r} design needs its number of 0D runs (an integer "
+                f">= 2); only scheme 'saltelli' takes its size from base_samples"]
+    if scheme == "saltelli" and design.get("runs") is not None:
+        return [f"{where}.runs: a 'saltelli' design has (2d+2)N runs set by base_samples and "
+                f"second_order, not runs; remove runs, or choose scheme 'sobol' or 'lhs'"]
+    return []
+
+
+def check_models(config: dict[str, Any]) -> None:
+    """Check what the schema cannot: each entry's model and variant, its parameter-space
+    file (for a built-in model, against the shipped file's inputs and outputs), its option
+    keys and values, its filter ranges, the time grid of its signals and, for a user
+    model, its ``simulator:`` block.
+
+    Reads the parameter-space files only (no model is compiled, no numba function is
+    called), so that a misspelt option, a bad option value or a file that does not fit
+    its model fails before any job runs. Raises :class:`ConfigError` listing every
+    problem, each naming its config field (or file) and what is allowed.
+    """
+    errors: list[str] = []
+    morris = config["morris"]
+    studied = []
+    for key in enabled_models(config):
+        if is_user_model(config, key):
+            problems = _user_entry_problems(config, key)
+            errors.extend(problems)
+            if not problems:
+                studied.append(key)
+        elif model_of(config, key) in CATALOG:
+            studied.append(key)
+        else:
+            errors.append(
+                f"config field models.{key}.model: {key!r} is not a model name, so the entry "
+                f"must say which model it is; allowed models are {sorted(CATALOG)} (or give "
+                f"it a simulator: block and a space_file to make it a user model)"
+            )
+    for key in studied:
+        errors.extend(design_problems(config, key))
+    checks = [
+        (key, model_settings(config, key).variant, f"models.{key}.variant") for key in studied
+    ]
+    if morris["enabled"]:
+        checks += [
+            (morris["model"], variant, f"morris.variants[{k}]")
+            for k, variant in enumerate(morris["variants"])
+        ]
+    checked: set[str] = set()
+    for key, variant, field_name in checks:
+        allowed = variants_of(config, key)
+        if variant is not None and variant not in allowed:
+            errors.append(
+                f"config field {field_name}: model {model_of(config, key)!r} has no variant "
+                f"{variant!r}; allowed variants are {list(allowed)}"
+            )
+        if key in checked:
+            continue
+        checked.add(key)
+        settings = model_settings(config, key)
+        user = settings.is_user_model
+        own_file = config["models"].get(key, {}).get("space_file")
+        field_of_file = f"config field models.{key}{'.space_file' if own_file else ''}"
+        try:
+            space = load_parameter_space(space_file_of(config, key))
+            if not user:
+                check_interface(settings.name, space)
+        except ParameterSpaceError as error:
+            errors.append(f"{field_of_file}: {error}")
+            continue
+        try:
+            space = settle_space_options(
+                space, settings.options, f"config field models.{key}.options",
+                builtin=None if user else settings.name,
+            )
+        except OptionError as error:
+            errors.extend(error.problems)
+        else:
+            for signal in space.signal_outputs:
+                try:
+                    space.signal_times(signal.name)
+                except ParameterSpaceError as error:
+                    errors.append(f"{field_of_file}: {error}")
+        try:
+            space.with_ranges(settings.filter_ranges)
+        except ParameterSpaceError as error:
+            errors.append(f"config field models.{key}.filter_ranges: {error}")
+        if user:
+            errors.extend(simulator_problems(
+                settings.simulator, f"config field models.{key}.simulator", space))
+    if errors:
+        raise ConfigError("invalid study configuration:\n  " + "\n  ".join(errors))
+
+
+def check_surrogates(config: dict[str, Any]) -> None:
+    """Check each method's setting overrides against the method's settings: their names,
+    types and ranges (the registry's), every problem listed at once."""
+    problems = []
+    for method, overrides in config["surrogates"]["settings"].items():
+        try:
+            found = setting_problems(method, overrides)
+        except ValueError as error:  # an unknown method
+            found = [str(error)]
+        problems += [f"config field surrogates.settings.{method}.{line}" for line in found]
+    if problems:
+        raise ConfigError("\n".join(problems))
+
+
+def check_study(config: dict[str, Any], shards: int) -> list[str]:
+    """Every parse-time check of a validated study, in the order the workflow needs them;
+    return the warnings.
+
+    ``shards`` is the simulation shard count in force (``simulation.shards`` or
+    ``--set-scatter simulate=K``). Raises :class:`ConfigError` at the first group of
+    checks that finds a problem (the entries' models and files first, since the later
+    checks read those files), listing every problem of that group.
+    """
+    check_models(config)
+    check_surrogates(config)
+    check_study_runs_something(config)
+    warnings = check_applications(config)  # sensitivity, inverse, uq (raises on a problem)
+    for key in user_entries(config):  # a command without {inputs}/{outputs}: allowed, but say so
+        warnings += simulator_warnings(config["models"][key]["simulator"],
+                                       f"models.{key}.simulator")
+    return warnings + check_shards(config, shards)
