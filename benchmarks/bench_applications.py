@@ -22,10 +22,10 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from metacirc.analysis.sobol import sobol_indices
 from metacirc.analysis.uq import measurement_samples
-from metacirc.applications.saved import load_largest
-from metacirc.applications.uq import measurement_inverse
 from metacirc.parameters import load_parameter_space
+from metacirc.stages.patient_uq import measurement_inverse
 from metacirc.study.schema import validate_config
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 from record import RESULTS_DIR, record

@@ -53,7 +53,7 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from metacirc.adaptive import AdaptiveSettings, assemble_waves, propose_wave
-from metacirc.assessment.metrics import metrics_table
+from metacirc.analysis.metrics import metrics_table
 from metacirc.filtering import apply_filter
 from metacirc.sampling import point_set_design, saltelli_design
 from metacirc.simulation import simulate_design

@@ -42,7 +42,7 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from metacirc.assessment.metrics import output_metrics
+from metacirc.analysis.metrics import output_metrics
 from metacirc.filtering import apply_filter
 from metacirc.models import load_model
 from metacirc.surrogates import build_surrogate

@@ -2,7 +2,7 @@
 
 For ``nn`` on Model 1 (liver) and ``nn_signal`` and ``lstm`` on Model 3 (perfusion), with
 the study's default settings and one TensorFlow thread (what a fit job of the default
-study gets), runs the sweep (:func:`metacirc.assessment.sweep.run_sweep`: fit, save,
+study gets), runs the sweep (:func:`metacirc.stages.fit_surrogates.run_sweep`: fit, save,
 predict the test set, assess) over a few training sizes twice per seed, interleaved:
 
 - ``old``: the training loop and the LSTM network as they were before this benchmark was
@@ -41,9 +41,9 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from metacirc.assessment.sweep import run_sweep
 from metacirc.filtering import apply_filter
 from metacirc.models import load_model
+from metacirc.stages.fit_surrogates import run_sweep
 from metacirc.surrogates.threads import limit_threads
 from record import record
 from workload import sobol_inputs

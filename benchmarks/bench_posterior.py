@@ -22,10 +22,11 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from metacirc.analysis.posterior import log_posterior_function, sample_posterior
-from metacirc.applications.posterior import ensemble_predictor, measurement_sigma
-from metacirc.applications.saved import load_largest
 from metacirc.io import read_table
+from metacirc.stages.patient_posterior import measurement_sigma
 from metacirc.study.schema import validate_config
+from metacirc.surrogates.predictors import ensemble_predictor
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 from record import record

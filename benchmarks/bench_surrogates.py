@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from metacirc.assessment.metrics import q2_score, signal_relative_l2
+from metacirc.analysis.metrics import q2_score, signal_relative_l2
 from metacirc.parameters import load_parameter_space
 from metacirc.surrogates import build_surrogate
 from metacirc.surrogates.registry import method_settings

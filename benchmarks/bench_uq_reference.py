@@ -10,7 +10,7 @@ prior box).
 - old: scipy ``least_squares`` per problem (trust-region reflective, forward-difference
   Jacobian as one batch of 9 runs, 30 evaluations at most; ``tests/scipy_uq_reference.py``,
   what the stage ran before);
-- new: :func:`metacirc.applications.uq.reference_least_squares`, every problem in one
+- new: :func:`metacirc.stages.patient_uq.reference_least_squares`, every problem in one
   batched Levenberg–Marquardt iteration (Broyden updates between difference Jacobians).
 
 Recorded: wall and process CPU seconds per problem (the machine is shared: the CPU time
@@ -43,8 +43,8 @@ from scipy.stats import qmc
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from metacirc.analysis.uq import measurement_samples
-from metacirc.applications.uq import reference_least_squares
 from metacirc.models import load_model
+from metacirc.stages.patient_uq import reference_least_squares
 from metacirc.study.schema import validate_config
 from metacirc.study.seeds import derive_seed
 from record import record

@@ -1,6 +1,6 @@
 """The oracle of the UQ's 0D reference: each inverse problem by scipy's ``least_squares``.
 
-What :func:`metacirc.applications.uq.reference_least_squares` computed before it solved all
+What :func:`metacirc.stages.patient_uq.reference_least_squares` computed before it solved all
 problems in one batch (:mod:`metacirc.analysis.batched_least_squares`): per problem, bounded
 trust-region reflective least squares from the middle of the box, the Jacobian by forward
 differences (step 1e-3 of each range, backward where a forward step would leave the box),

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from metacirc.assessment.features import signal_features
-from metacirc.assessment.metrics import output_metrics, q2_score, signal_relative_l2
-from metacirc.assessment.tables import combine_metrics, worst_samples
+from metacirc.analysis.features import signal_features
+from metacirc.analysis.metrics import output_metrics, q2_score, signal_relative_l2
+from metacirc.stages.assess_surrogates import combine_metrics, worst_samples
 
 
 def test_q2_is_one_for_exact_predictions_and_zero_for_the_mean():
@@ -122,8 +122,8 @@ def _tables(n: int, seed: int, signal: bool = False) -> pd.DataFrame:
 
 
 def test_a_cap_below_every_size_fits_nothing_and_says_so(tmp_path, caplog):
-    from metacirc.assessment.sweep import SWEEP_COLUMNS, run_sweep
-    from metacirc.assessment.tables import cap_notes
+    from metacirc.stages.assess_surrogates import cap_notes
+    from metacirc.stages.fit_surrogates import SWEEP_COLUMNS, run_sweep
 
     space = _space()
     result = run_sweep(space, "gp", _tables(60, 1), _tables(20, 2), [25, 50],
@@ -138,8 +138,8 @@ def test_a_cap_below_every_size_fits_nothing_and_says_so(tmp_path, caplog):
 
 
 def test_the_sweep_keeps_timings_apart_from_its_metrics(tmp_path):
-    from metacirc.assessment.sweep import TIMING_COLUMNS, run_sweep
-    from metacirc.assessment.tables import cap_notes
+    from metacirc.stages.assess_surrogates import cap_notes
+    from metacirc.stages.fit_surrogates import TIMING_COLUMNS, run_sweep
 
     result = run_sweep(_space(), "gp", _tables(60, 1), _tables(20, 2), [20, 40, 60],
                        {"max_train": 40}, lambda n: n, tmp_path / "gp")  # fmt: skip
@@ -154,7 +154,7 @@ def test_the_sweep_keeps_timings_apart_from_its_metrics(tmp_path):
 
 
 def test_a_signal_method_predicts_the_signal_and_assesses_its_declared_features(tmp_path):
-    from metacirc.assessment.sweep import run_sweep, sweep_targets
+    from metacirc.stages.fit_surrogates import run_sweep, sweep_targets
     from metacirc.surrogates.registry import methods_for
 
     space = _space(signal=True)

@@ -9,7 +9,7 @@ import pytest
 import tensorflow as tf
 from metacirc.analysis.identifiability import severity_band, severity_identifiability
 from metacirc.analysis.inverse import solve_inverse
-from metacirc.applications.posterior import (
+from metacirc.stages.clinical_inverse import (
     clinical_inverse,
     measured_inputs,
     measurement_prior_sigma,

@@ -205,8 +205,8 @@ def test_the_independent_test_rows_are_its_pool_and_too_few_is_an_error():
 
 
 def test_the_sweep_scores_the_held_out_design_rows_beside_the_test_set(tmp_path):
-    from metacirc.assessment.sweep import SWEEP_COLUMNS, run_sweep
-    from metacirc.assessment.tables import TEST_SET_COLUMNS, test_set_comparison
+    from metacirc.stages.assess_surrogates import TEST_SET_COLUMNS, test_set_comparison
+    from metacirc.stages.fit_surrogates import SWEEP_COLUMNS, run_sweep
 
     space = _square()
 
@@ -233,7 +233,7 @@ def test_the_sweep_scores_the_held_out_design_rows_beside_the_test_set(tmp_path)
 
 
 def test_without_a_saltelli_design_the_0d_sobol_indices_are_skipped_and_the_pce_stands():
-    from metacirc.applications.sensitivity import agreement_table, sensitivity_study
+    from metacirc.stages.sensitivity_analysis import agreement_table, sensitivity_study
     from metacirc.surrogates.registry import build_surrogate
 
     space = _square()

@@ -91,7 +91,7 @@ def test_stacked_members_give_the_ensemble_mean_and_calibrated_spread(data):
 
 
 def test_the_posterior_predictors_agree_across_backends(data):
-    from metacirc.applications.posterior import ensemble_predictor, network_predictor
+    from metacirc.surrogates.predictors import ensemble_predictor, network_predictor
 
     (x, y), x_test = data
     ensemble = build_surrogate("nn_ensemble", BOUNDS, OUTPUTS, {**TINY, "members": 2},

@@ -200,7 +200,7 @@ def test_a_signal_declares_its_grid_features_and_examples_input(write_space):
 
 
 def test_signal_features_are_those_the_assessment_computes():
-    from metacirc.assessment.features import signal_features
+    from metacirc.analysis.features import signal_features
 
     computed = signal_features(np.linspace(0.0, 1.0, 5), np.array([[0.0, 1.0, 3.0, 1.0, 0.0]]))
     assert tuple(computed) == SIGNAL_FEATURES

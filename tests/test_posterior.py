@@ -19,11 +19,10 @@ from metacirc.analysis.posterior import (
     diagnostics_table,
     log_likelihood,
     log_posterior_function,
-    outcome_comparison,
-    outcome_samples,
     sample_posterior,
     snooker_proposal,
 )
+from metacirc.analysis.shunt import outcome_comparison, outcome_samples
 
 
 def _identity_predictor(x):

@@ -201,7 +201,7 @@ def test_sensitivity_plots_write_png_and_pdf(tmp_path):
 def test_sensitivity_sources_are_the_method_names_and_pce_indices_are_analytic():
     """Each metamodel's rows carry its method name (a signal metamodel's too, not "nn");
     a method with analytic_sobol gives its indices from its coefficients."""
-    from metacirc.applications.sensitivity import sensitivity_study
+    from metacirc.stages.sensitivity_analysis import sensitivity_study
     from metacirc.surrogates.registry import build_surrogate
 
     space = parse_parameter_space({

@@ -297,9 +297,9 @@ def test_a_bad_uq_value_stops_snakemake_before_any_job(repo, tmp_path, default_s
 def test_held_inputs_stay_at_their_values_and_only_estimated_ones_are_scored():
     """Issue 14: an entry's inverse check estimates its ``estimate`` inputs only; the others
     hold each test sample's own value, or their ``fixed`` value."""
-    from metacirc.applications.inverse import inverse_check
     from metacirc.models import load_model
     from metacirc.sampling import saltelli_design
+    from metacirc.stages.inverse_problems import inverse_check
     from metacirc.surrogates.registry import build_surrogate
 
     model = load_model("liver")

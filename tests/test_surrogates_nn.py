@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
-from metacirc.assessment.metrics import q2_score, signal_relative_l2
+from metacirc.analysis.metrics import q2_score, signal_relative_l2
 from metacirc.surrogates import (
     ExtrapolationWarning,
     SurrogateFileError,

@@ -12,7 +12,7 @@ import numpy as np
 import openturns as ot
 import pandas as pd
 import pytest
-from metacirc.assessment.metrics import q2_score
+from metacirc.analysis.metrics import q2_score
 from metacirc.surrogates.base import ExtrapolationWarning, InputBound, SurrogateInputError
 from metacirc.surrogates.files import SurrogateFileError
 from metacirc.surrogates.registry import build_surrogate, load_surrogate

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from metacirc.assessment.coverage import coverage_summary, coverage_table
+from metacirc.stages.assess_coverage import coverage_summary, coverage_table
 from metacirc.surrogates.base import InputBound
 from metacirc.surrogates.calibration import SpreadCalibration, gaussian_half_width
 from metacirc.surrogates.registry import (
@@ -224,7 +224,7 @@ def test_the_ensemble_answers_the_optional_hooks_and_a_single_model_declines(ens
 
 
 def test_ensemble_sobol_interval_holds_the_analytic_ishigami_indices(ensemble):
-    from metacirc.applications.uncertainty import ensemble_sensitivity
+    from metacirc.stages.ensemble_sensitivity import ensemble_sensitivity
 
     problem = {"num_vars": 3, "names": NAMES, "bounds": [[-np.pi, np.pi]] * 3}
     zero_d = pd.DataFrame({"output": "y", "input": NAMES, "S1": np.nan,

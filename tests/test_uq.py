@@ -93,8 +93,8 @@ def _assert_figure(png):
 
 def test_the_uq_job_checks_held_inputs_against_the_networks_it_loaded(repo):
     """The job's own check (after the parse-time one) names the field, value and bounds."""
-    from metacirc.applications.uq import check_uq_settings
     from metacirc.parameters import load_parameter_space
+    from metacirc.stages.patient_uq import check_uq_settings
     from metacirc.surrogates.registry import build_surrogate
 
     space = load_parameter_space(repo / "config" / "models" / "pah.yaml")
@@ -120,8 +120,8 @@ def test_the_0d_reference_matches_scipy_per_problem_with_fewer_runs():
     activation onset above all) are sloppy, and there scipy's own answer moves by up to
     0.6 of the range when its start moves by 0.01: those are compared by their cost only.
     """
-    from metacirc.applications.uq import reference_count, reference_least_squares
     from metacirc.models import load_model
+    from metacirc.stages.patient_uq import reference_count, reference_least_squares
     from metacirc.study.schema import validate_config
     from scipy_uq_reference import scipy_reference
 

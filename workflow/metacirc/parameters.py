@@ -110,7 +110,7 @@ class Parameter:
 
 
 #: The scalar features of a signal that a signal output's ``features`` may name (those of
-#: :func:`metacirc.assessment.features.signal_features`): the time of the maximum, the
+#: :func:`metacirc.analysis.features.signal_features`): the time of the maximum, the
 #: maximum and the area under the curve.
 SIGNAL_FEATURES: tuple[str, ...] = ("peak_time", "peak", "area")
 

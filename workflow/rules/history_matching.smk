@@ -1,4 +1,4 @@
-# History matching of the PAH patient (workflow/metacirc/applications/history_matching.py):
+# History matching of the PAH patient (workflow/metacirc/stages/history_matching.py):
 # waves of 0D runs of the pre-intervention entry inside the space the measurements have not
 # ruled out yet, the posterior on the last wave's emulator and its predictive of the shunt
 # on the 0D model; then the same predictive beside the full-design posterior's.

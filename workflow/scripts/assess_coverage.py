@@ -9,11 +9,11 @@ log = log_to(snakemake.log[0])  # first: libraries log to it from their import o
 from pathlib import Path
 
 import numpy as np
-from metacirc.applications.saved import load_largest
-from metacirc.assessment.coverage import LEVELS, assess_coverage, coverage_summary
 from metacirc.io import read_table, write_table
 from metacirc.plots.uncertainty import plot_reliability
+from metacirc.stages.assess_coverage import LEVELS, assess_coverage, coverage_summary
 from metacirc.surrogates.registry import METHODS
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.threads import limit_threads
 
 #: the reliability figure's levels (the table keeps the issue's 50/90/95 %)

@@ -4,7 +4,10 @@ the Q² and error figures (a method capped below every size shown as such)."""
 import json
 from pathlib import Path
 
-from metacirc.assessment.tables import (
+from metacirc.io import read_table, write_table
+from metacirc.plots.metamodels import plot_metric_curves
+from metacirc.rule_logging import log_to
+from metacirc.stages.assess_surrogates import (
     cap_notes,
     caption_with_caps,
     combine_metrics,
@@ -12,9 +15,6 @@ from metacirc.assessment.tables import (
     worst_samples,
     write_metrics_latex,
 )
-from metacirc.io import read_table, write_table
-from metacirc.plots.metamodels import plot_metric_curves
-from metacirc.rule_logging import log_to
 from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.registry import METHODS
 

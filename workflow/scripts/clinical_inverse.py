@@ -8,10 +8,10 @@ from metacirc.rule_logging import log_to
 
 log = log_to(snakemake.log[0])  # first: libraries log to it from their import on
 
-from metacirc.applications.posterior import clinical_inverse
-from metacirc.applications.saved import load_largest
 from metacirc.io import read_table, write_json, write_table
 from metacirc.plots.posterior import plot_profiles
+from metacirc.stages.clinical_inverse import clinical_inverse
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 

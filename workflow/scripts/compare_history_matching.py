@@ -1,9 +1,9 @@
 """Rule compare_history_matching: the history-matched posterior's predictive beside the
 full-design posterior's."""
 
-from metacirc.applications.history_matching import beside_full_design
 from metacirc.io import read_table, write_table
 from metacirc.rule_logging import log_to
+from metacirc.stages.history_matching import beside_full_design
 
 log = log_to(snakemake.log[0])
 full = read_table(snakemake.input.full_design[0]) if snakemake.input.full_design else None

@@ -5,9 +5,9 @@ import glob
 import json
 
 import pandas as pd
-from metacirc.applications.costs import metamodel_costs, zero_d_costs, zero_d_run_seconds
 from metacirc.io import read_table, write_latex, write_table
 from metacirc.rule_logging import log_to
+from metacirc.stages.cost_tables import metamodel_costs, zero_d_costs, zero_d_run_seconds
 
 log = log_to(snakemake.log[0])
 params = snakemake.params.entries

@@ -8,11 +8,11 @@ log = log_to(snakemake.log[0])  # first: libraries log to it from their import o
 import json
 from pathlib import Path
 
-from metacirc.applications.saved import load_largest
-from metacirc.applications.uncertainty import ensemble_sensitivity
 from metacirc.io import read_table, write_json, write_table
 from metacirc.plots.uncertainty import plot_ensemble_sobol
+from metacirc.stages.ensemble_sensitivity import ensemble_sensitivity
 from metacirc.study.entries import build_model, settings_from_dict
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.threads import limit_threads
 
 limit_threads(snakemake.threads)

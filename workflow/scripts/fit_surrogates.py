@@ -7,8 +7,8 @@ log = log_to(snakemake.log[0])  # first: libraries log to it from their import o
 
 import json
 
-from metacirc.assessment.sweep import run_sweep
 from metacirc.io import read_table, write_json, write_table
+from metacirc.stages.fit_surrogates import run_sweep
 from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.study.seeds import derive_seed
 from metacirc.surrogates.threads import limit_threads

@@ -6,9 +6,9 @@ from metacirc.rule_logging import log_to
 log = log_to(snakemake.log[0])  # first: libraries log to it from their import on
 
 import numba
-from metacirc.applications.history_matching import last_wave_share, match_patient
 from metacirc.io import write_json, write_table
 from metacirc.plots.history_matching import plot_nroy_pairs, plot_outputs_by_wave
+from metacirc.stages.history_matching import last_wave_share, match_patient
 from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.threads import limit_threads
 

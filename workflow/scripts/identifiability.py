@@ -7,10 +7,10 @@ log = log_to(snakemake.log[0])  # first: libraries log to it from their import o
 
 import numpy as np
 import pandas as pd
-from metacirc.applications.posterior import entry_identifiability
-from metacirc.applications.saved import load_largest
 from metacirc.io import read_table, write_json, write_table
 from metacirc.plots.posterior import plot_profiles
+from metacirc.stages.identifiability import entry_identifiability
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 

@@ -6,12 +6,12 @@ from metacirc.rule_logging import log_to
 log = log_to(snakemake.log[0])  # first: libraries log to it from their import on
 
 import numpy as np
-from metacirc.applications.inverse import inverse_check, solver_settings
-from metacirc.applications.saved import load_largest
 from metacirc.io import read_table, write_json, write_latex, write_table
 from metacirc.plots.inverse import plot_inverse_history, plot_recovered
+from metacirc.stages.inverse_problems import inverse_check, solver_settings
 from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.study.roles import estimated_inputs
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 

@@ -7,13 +7,12 @@ from metacirc.rule_logging import log_to
 
 log = log_to(snakemake.log[0])  # first: libraries log to it from their import on
 
-from metacirc.analysis.posterior import outcome_comparison
-from metacirc.applications.posterior import patient_posterior, two_step_outcomes
-from metacirc.applications.saved import load_largest
-from metacirc.applications.uq import PANT_2022
+from metacirc.analysis.shunt import PANT_2022, outcome_comparison, two_step_outcomes
 from metacirc.io import read_table, write_json, write_table
 from metacirc.plots.posterior import plot_pairs, plot_predictive, plot_profiles
+from metacirc.stages.patient_posterior import patient_posterior
 from metacirc.study.entries import build_model, settings_from_dict
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 

@@ -9,11 +9,11 @@ log = log_to(snakemake.log[0])  # first: libraries log to it from their import o
 import numba
 import pandas as pd
 from metacirc.analysis.uq import two_sample_distance
-from metacirc.applications.saved import load_largest
-from metacirc.applications.uq import patient_uq, reference_count, reference_least_squares
 from metacirc.io import read_table, write_json, write_latex, write_table
 from metacirc.plots.uq import plot_prediction_histograms, plot_running_moments
+from metacirc.stages.patient_uq import patient_uq, reference_count, reference_least_squares
 from metacirc.study.entries import build_model, settings_from_dict
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 

@@ -6,12 +6,12 @@ log = log_to(snakemake.log[0])  # first: libraries log to it from their import o
 
 from pathlib import Path
 
-from metacirc.applications.saved import load_largest
-from metacirc.applications.sensitivity import agreement_table, sensitivity_study
 from metacirc.io import read_table, write_json, write_latex, write_table
 from metacirc.plots.sensitivity import plot_sobol_bars, plot_sobol_heatmaps
+from metacirc.stages.sensitivity_analysis import agreement_table, sensitivity_study
 from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.registry import METHODS
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.threads import limit_threads
 
 limit_threads(snakemake.threads)

@@ -1,1 +1,3 @@
-"""Analyses on models and metamodels: screening, sensitivity indices, inverse problems, UQ."""
+"""Pure numerics on arrays, tables and callables (no files, no config sections): screening,
+sensitivity indices, inverse problems, UQ, posterior sampling, identifiability, history
+matching, the metamodels' test metrics and the shunt's outcomes."""

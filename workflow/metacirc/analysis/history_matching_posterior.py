@@ -18,7 +18,7 @@ of the shunt's outcomes on the 0D model.
   (``uq.intervention``) on the post-intervention 0D model and without it on the
   pre-intervention one; the outcomes by :func:`~metacirc.analysis.posterior.
   outcome_samples` (Qp:Qs, LV and RV output change in %) and their median and 5–95 %
-  by :func:`~metacirc.analysis.posterior.outcome_comparison`.
+  by :func:`~metacirc.analysis.shunt.outcome_comparison`.
 
 Units: inputs and outputs in their own units; the outcome changes in %.
 """
@@ -37,10 +37,9 @@ from metacirc.analysis.posterior import (
     PosteriorResult,
     diagnostics_table,
     log_posterior_function,
-    outcome_comparison,
-    outcome_samples,
     sample_posterior,
 )
+from metacirc.analysis.shunt import outcome_comparison, outcome_samples
 
 #: Posterior settings used where the ``posterior`` section leaves them out (the schema's
 #: defaults of that section).
@@ -158,7 +157,7 @@ class ShuntPredictive:
     the outcomes ``qp_qs_ratio``, ``lv_output_change_percent``,
     ``rv_output_change_percent`` and ``ok``, both 0D runs successful), ``summary`` (median,
     5 % and 95 % quantiles, mean and sd of each outcome over the successful draws:
-    :func:`~metacirc.analysis.posterior.outcome_comparison`'s columns), ``pre`` and ``post``
+    :func:`~metacirc.analysis.shunt.outcome_comparison`'s columns), ``pre`` and ``post``
     (the 0D runs without and with the shunt, row for row), ``seconds``."""
 
     samples: pd.DataFrame

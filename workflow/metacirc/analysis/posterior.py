@@ -259,34 +259,3 @@ def diagnostics_table(chain: np.ndarray, names: Sequence[str], r_hat_max: float 
     table = az.summary(data, kind="all", round_to="none").reset_index(names="parameter")
     table["converged"] = (table["r_hat"] <= r_hat_max) & (table["ess_bulk"] >= ess_min)
     return table[list(DIAGNOSTIC_COLUMNS)]
-
-
-def outcome_samples(pre: pd.DataFrame, post: pd.DataFrame) -> pd.DataFrame:
-    """Per-sample outcomes of the shunt: Qp:Qs after it, and the change of LV and RV output
-    (%; at unchanged heart rate, the change of stroke volume) from ``pre`` to ``post``
-    (rows aligned)."""
-    return pd.DataFrame({
-        "qp_qs_ratio": post["qp_qs_ratio"].to_numpy(float),
-        "lv_output_change_percent": 100.0 * (post["lv_stroke_volume"].to_numpy(float)
-                                             / pre["lv_stroke_volume"].to_numpy(float) - 1.0),
-        "rv_output_change_percent": 100.0 * (post["rv_stroke_volume"].to_numpy(float)
-                                             / pre["rv_stroke_volume"].to_numpy(float) - 1.0),
-    })  # fmt: skip
-
-
-def outcome_comparison(samples: dict[str, pd.DataFrame]) -> pd.DataFrame:
-    """Median, 5 % and 95 % quantiles, mean and sd of every outcome, one row per (method,
-    quantity); ``samples`` maps a method label to its :func:`outcome_samples`."""
-    rows = []
-    for method, table in samples.items():
-        for quantity in table.columns:
-            values = table[quantity].to_numpy(float)
-            values = values[np.isfinite(values)]
-            rows.append({"quantity": quantity, "method": method, "samples": values.size,
-                         "median": float(np.median(values)) if values.size else np.nan,
-                         "q05": float(np.quantile(values, 0.05)) if values.size else np.nan,
-                         "q95": float(np.quantile(values, 0.95)) if values.size else np.nan,
-                         "mean": float(values.mean()) if values.size else np.nan,
-                         "sd": float(values.std(ddof=1)) if values.size > 1 else np.nan})
-    return pd.DataFrame(rows).sort_values(["quantity", "method"], kind="stable",
-                                          ignore_index=True)

@@ -29,7 +29,7 @@ def plot_reliability(
 ) -> None:
     """Observed against nominal coverage, a panel per method, a line per output: raw
     spread dashed, calibrated solid (``table``: the columns of
-    :data:`metacirc.assessment.coverage.COLUMNS`, several levels)."""
+    :data:`metacirc.stages.assess_coverage.COLUMNS`, several levels)."""
     methods = list(dict.fromkeys(table["method"]))
     outputs = list(dict.fromkeys(table["output"]))
     palette = dict(zip(outputs, sns.color_palette("husl", len(outputs)), strict=True))
@@ -67,7 +67,7 @@ def plot_ensemble_sobol(
 ) -> None:
     """Per output, the ensemble's ST interval (bar) and mean (dot) of every input beside
     the 0D ST with its bootstrap half-width (black), ``table`` from
-    :func:`metacirc.applications.uncertainty.ensemble_sensitivity`."""
+    :func:`metacirc.stages.ensemble_sensitivity.ensemble_sensitivity`."""
     outputs = list(dict.fromkeys(table["output"]))
     inputs = list(dict.fromkeys(table["input"]))
     rows = int(np.ceil(len(outputs) / columns))

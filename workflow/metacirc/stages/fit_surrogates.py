@@ -3,7 +3,7 @@
 For every nested training size ``n`` (the first ``n`` rows of ``train.parquet``, which is
 stored in nested order), fit the method from its own seed, save it under
 ``<surrogates>/<n>/``, predict the whole test set, and record the metrics of every output
-(:mod:`metacirc.assessment.metrics`); the fit and predict times go to a table of their
+(:mod:`metacirc.analysis.metrics`); the fit and predict times go to a table of their
 own (timings vary between identical runs, the metrics do not). Sizes are independent:
 the surrogate of size ``n`` depends on the first ``n`` training rows, the method's
 settings and its seed alone, never on the other sizes of the sweep. A method with
@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from metacirc.assessment.features import signal_features
-from metacirc.assessment.metrics import METRIC_COLUMNS, metrics_table, signal_relative_l2
+from metacirc.analysis.features import signal_features
+from metacirc.analysis.metrics import METRIC_COLUMNS, metrics_table, signal_relative_l2
 from metacirc.io import write_table
 from metacirc.parameters import ParameterSpace
 from metacirc.surrogates.registry import METHODS, build_surrogate, method_settings

@@ -30,18 +30,12 @@ import pandas as pd
 
 from metacirc.analysis.batched_least_squares import batched_least_squares
 from metacirc.analysis.inverse import InverseResult, solve_inverse
+from metacirc.analysis.shunt import patient_change
 from metacirc.analysis.uq import measurement_samples, running_moments, summary
 from metacirc.models.base import OK, Model
 from metacirc.surrogates.base import Surrogate
 
 log = logging.getLogger(__name__)
-
-#: What Pant et al. 2022 report for their patient after a 7.6 mm Potts shunt (aortic and
-#: PA pressures then nearly equal): Qp:Qs, relative change of LV and RV output (%). A
-#: comparison, not a target.
-PANT_2022 = {"qp_qs_ratio": 0.72, "lv_output_change_percent": -16.0,
-             "rv_output_change_percent": 18.0}
-
 
 @dataclass
 class UqResult:
@@ -167,34 +161,6 @@ def measurement_inverse(
         estimate=estimate, fixed_values=fixed, seed=seed, **solver,
     )  # fmt: skip
     return result, [n for n, e in zip(names, estimate, strict=True) if e]
-
-
-def patient_change(pre: pd.DataFrame, post_0d: pd.DataFrame, post_nn: pd.DataFrame) -> pd.DataFrame:
-    """The predicted change with the shunt beside Pant et al. 2022: Qp:Qs and the change of
-    LV and RV output (at unchanged heart rate, the change of stroke volume), median and
-    5–95 % range over the UQ samples."""
-    rows = []
-    quantities = {
-        "qp_qs_ratio": (post_0d["qp_qs_ratio"], post_nn["qp_qs_ratio"]),
-        "lv_output_change_percent": (
-            100 * (post_0d["lv_stroke_volume"].to_numpy() / pre["lv_stroke_volume"].to_numpy() - 1),
-            100 * (post_nn["lv_stroke_volume"].to_numpy() / pre["lv_stroke_volume"].to_numpy() - 1),
-        ),
-        "rv_output_change_percent": (
-            100 * (post_0d["rv_stroke_volume"].to_numpy() / pre["rv_stroke_volume"].to_numpy() - 1),
-            100 * (post_nn["rv_stroke_volume"].to_numpy() / pre["rv_stroke_volume"].to_numpy() - 1),
-        ),
-    }
-    for quantity, (zero_d, nn) in quantities.items():
-        for source, values in (("0D", np.asarray(zero_d)), ("NN", np.asarray(nn))):
-            rows.append({
-                "quantity": quantity, "source": source,
-                "median": float(np.median(values)),
-                "q05": float(np.quantile(values, 0.05)),
-                "q95": float(np.quantile(values, 0.95)),
-                "pant_2022_7p6mm_shunt": PANT_2022[quantity],
-            })  # fmt: skip
-    return pd.DataFrame(rows)
 
 
 #: Stopping tolerances of the 0D reference (relative cost reduction of an accepted step;

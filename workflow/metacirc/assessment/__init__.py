@@ -1,1 +1,0 @@
-"""Assessment of the metamodels: test-set metrics and the training-size sweep."""
