@@ -33,34 +33,22 @@ report: "workflow/report/workflow.rst"
 
 
 include: "workflow/rules/common.smk"
-include: "workflow/rules/sample.smk"
-include: "workflow/rules/user_models.smk"
-include: "workflow/rules/simulate.smk"
-include: "workflow/rules/adaptive.smk"
-include: "workflow/rules/dataset.smk"
-include: "workflow/rules/surrogates.smk"
-include: "workflow/rules/applications.smk"
-include: "workflow/rules/morris.smk"
-include: "workflow/rules/uncertainty.smk"
-include: "workflow/rules/posterior.smk"
-include: "workflow/rules/history_matching.smk"
 
 
-# Light jobs run on the submitting machine, not as cluster jobs.
+# Every other rule file: the helpers (*_common.smk) first, then the stages, each group in
+# name order, so that a new stage's rule file needs no line here (a rule file that builds
+# on another's rules with `use rule` sorts after it: simulate_waves.smk after simulate.smk).
+RULES = Path(workflow.basedir) / "workflow" / "rules"
+HELPERS = sorted(RULES.glob("*_common.smk"))
+for rule_file in HELPERS + sorted(set(RULES.glob("*.smk")) - set(HELPERS) - {RULES / "common.smk"}):
+
+    include: rule_file
+
+
+# Light jobs run on the submitting machine, not as cluster jobs (each rule file names its
+# own).
 localrules:
     all,
-    scatter_design,
-    merge_shards,
-    plot_signal_sensitivity,
-    cost_tables,
-    record_provenance,
-    sample_test_design,
-    scatter_test_design,
-    merge_test_shards,
-    scatter_wave,
-    merge_wave_shards,
-    assemble_waves,
-    compare_history_matching,
 
 
 rule all:

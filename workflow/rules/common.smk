@@ -39,6 +39,22 @@ MODELS = enabled_models(CONFIG)
 SWEPT_METHODS = {model: surrogate_methods(CONFIG, model) for model in MODELS}
 CONDA_ENV = "../../envs/metacirc.yaml"
 
+#: What each rule file asks `rule all` for, in include order (register_targets).
+REGISTERED_TARGETS = []
+
+
+def register_targets(targets):
+    """Register a rule file's final targets: a list of paths, or a function of no
+    arguments returning one (called once every rule file is read). Each rule file
+    registers its own, so that adding a stage needs no edit here or in the Snakefile."""
+    REGISTERED_TARGETS.append(targets)
+
+
+def all_targets():
+    """Every registered final target (the inputs of `rule all`)."""
+    return [t for targets in REGISTERED_TARGETS
+            for t in (targets() if callable(targets) else targets)]
+
 
 def grow(base):
     """A resource that grows with the attempt: base, then 2 x base on the first retry, ...
@@ -65,15 +81,13 @@ def measured(rule, resource, study_field=None):
 MODEL_FIELDS = ("name", "variant", "space_file", "options", "simulator")
 
 
-
-
 def _any_of(names):
     """A wildcard pattern matching exactly ``names`` (none: a pattern that matches nothing)."""
     return "|".join(sorted(names)) or "(?!)"
 
 
 ALL_ENTRIES = _any_of(set(CONFIG["models"]) | {CONFIG["morris"]["model"]})
-#: Entries whose design is adaptive (workflow/rules/adaptive.smk assembles their design and
+#: Entries whose design is adaptive (workflow/rules/simulate_waves.smk assembles their design and
 #: simulations from waves) and the others (sample_design and merge_shards make them).
 ADAPTIVE_ENTRIES = _any_of(m for m in MODELS if model_settings(CONFIG, m).is_adaptive)
 SAMPLED_ENTRIES = _any_of(
@@ -139,15 +153,19 @@ def independent_test_set(wildcards):
     return f"results/{wildcards.model}/test_design/dataset.parquet"
 
 
-def dataset_targets(model):
-    targets = [
-        f"results/{model}/dataset.parquet",
-        f"results/{model}/filter/removed.csv",
-        f"results/{model}/filter/removed.png",
-        f"results/{model}/split/split.parquet",
-    ]
-    if has_test_design(model):
-        targets += [f"results/{model}/test_design/filter/removed.{ext}" for ext in ("csv", "png")]
+def dataset_targets():
+    """Final targets of the data stages (filter, split; workflow/rules/dataset.smk)."""
+    targets = []
+    for model in MODELS:
+        targets += [
+            f"results/{model}/dataset.parquet",
+            f"results/{model}/filter/removed.csv",
+            f"results/{model}/filter/removed.png",
+            f"results/{model}/split/split.parquet",
+        ]
+        if has_test_design(model):
+            targets += [f"results/{model}/test_design/filter/removed.{ext}"
+                        for ext in ("csv", "png")]
     return targets
 
 
@@ -178,16 +196,21 @@ def method_metrics(wildcards):
     ]
 
 
-def assessment_targets(model):
-    if not SWEPT_METHODS[model]:
-        return []
-    figures = ["q2", "max_error"] + (["rnn_examples", "signal_error"] if signal_method(model) else [])
-    return [f"results/{model}/assessment/metrics.{ext}" for ext in ("csv", "tex")] + [
-        f"results/{model}/figures/{figure}.{ext}" for figure in figures for ext in ("png", "pdf")
-    ]
+def assessment_targets():
+    """Final targets of the metamodels' assessment (workflow/rules/surrogates.smk)."""
+    targets = []
+    for model in MODELS:
+        if not SWEPT_METHODS[model]:
+            continue
+        figures = ["q2", "max_error"] + (["rnn_examples", "signal_error"]
+                                         if signal_method(model) else [])
+        targets += [f"results/{model}/assessment/metrics.{ext}" for ext in ("csv", "tex")]
+        targets += [f"results/{model}/figures/{figure}.{ext}" for figure in figures
+                    for ext in ("png", "pdf")]
+    return targets
 
 
-UQ = CONFIG["uq"]  # checked by check_applications above
+UQ = CONFIG["uq"]  # checked by check_study above
 
 
 def signal_method(model):
@@ -342,7 +365,8 @@ def cost_inputs(wildcards):
     return inputs
 
 
-def application_targets():
+def sensitivity_targets():
+    """Final targets of the Sobol' study (workflow/rules/sensitivity_analysis.smk)."""
     targets = []
     if CONFIG["sensitivity"]["enabled"]:
         for model in MODELS:
@@ -350,20 +374,19 @@ def application_targets():
                 targets += [f"results/{model}/sensitivity/sobol.csv"]
                 if model_has_signal(model):
                     targets += [f"results/{model}/sensitivity/signal_indices.png"]
-    if CONFIG["inverse"]["enabled"]:
-        targets += [f"results/{model}/inverse/errors.csv" for model in inverse_entries()]
-    if UQ["enabled"]:
-        targets += [t for value in uq_outputs().values() for t in
-                    (value if isinstance(value, list) else [value])]
     return targets
 
 
-def all_targets():
-    targets = [t for model in MODELS for t in dataset_targets(model)]
-    targets += [t for model in MODELS for t in assessment_targets(model)]
-    targets += ["results/costs/cost.csv", "results/costs/cost_models.csv"]
-    targets += ["results/study/config.yaml", "results/study/software.csv"]
-    targets += uncertainty_targets()  # workflow/rules/uncertainty.smk
-    targets += posterior_targets()  # workflow/rules/posterior.smk
-    targets += history_matching_targets()  # workflow/rules/history_matching.smk
-    return targets + application_targets() + morris_targets()
+def inverse_targets():
+    """Final targets of the inverse checks (workflow/rules/inverse_problems.smk)."""
+    if not CONFIG["inverse"]["enabled"]:
+        return []
+    return [f"results/{model}/inverse/errors.csv" for model in inverse_entries()]
+
+
+def patient_uq_targets():
+    """Final targets of the patient's two-step UQ (workflow/rules/patient_uq.smk)."""
+    if not UQ["enabled"]:
+        return []
+    return [t for value in uq_outputs().values()
+            for t in (value if isinstance(value, list) else [value])]

@@ -1,3 +1,6 @@
+register_targets(dataset_targets)  # workflow/rules/common.smk
+
+
 rule filter_physiological:
     input:
         simulations="results/{model}/simulations.parquet",

@@ -3,7 +3,11 @@
 # ruled out yet, the posterior on the last wave's emulator and its predictive of the shunt
 # on the 0D model; then the same predictive beside the full-design posterior's.
 
-include: "history_matching_common.smk"
+
+register_targets(history_matching_targets)  # history_matching_common.smk
+
+localrules:
+    compare_history_matching,
 
 
 rule history_matching:

@@ -1,3 +1,6 @@
+register_targets(morris_targets)  # workflow/rules/common.smk
+
+
 rule morris_screening:
     input:
         space=space_file,

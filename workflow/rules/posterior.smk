@@ -2,7 +2,7 @@
 # information, profile likelihoods) of the inverse entries, and Model 3's clinical inverse.
 
 
-include: "posterior_common.smk"
+register_targets(posterior_targets)  # posterior_common.smk
 
 
 rule patient_posterior:

@@ -1,3 +1,7 @@
+localrules:
+    sample_test_design,
+
+
 rule sample_design:
     input:
         space=space_file,

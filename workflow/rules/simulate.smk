@@ -3,6 +3,13 @@ SHARD_MEM_MB = measured("simulate_shard", "mem_mb", "simulation.mem_mb")
 SHARD_RUNTIME_MIN = measured("simulate_shard", "runtime", "simulation.runtime_min")
 
 
+localrules:
+    scatter_design,
+    merge_shards,
+    scatter_test_design,
+    merge_test_shards,
+
+
 rule scatter_design:
     input:
         design="results/{model}/design.parquet",

@@ -1,3 +1,6 @@
+register_targets(assessment_targets)  # workflow/rules/common.smk
+
+
 rule fit_surrogates:
     input:
         train="results/{model}/split/train.parquet",

@@ -4,9 +4,6 @@
 # (build_simulator, build_environment); the helpers in user_models_common.smk.
 
 
-include: "user_models_common.smk"
-
-
 rule build_simulator:
     input:
         user_build_needs,

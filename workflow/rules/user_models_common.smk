@@ -1,5 +1,5 @@
 # Helpers of the user-model rules (user_models.smk) and of the simulation shards of a user
-# entry (simulate.smk, adaptive.smk), kept apart from the rules as --lint asks. An entry's
+# entry (simulate.smk, simulate_waves.smk), kept apart from the rules as --lint asks. An entry's
 # folders are metacirc.models.user.build.user_paths, the ones its model runs with.
 
 from metacirc.models.user.build import user_paths

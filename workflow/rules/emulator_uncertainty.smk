@@ -2,7 +2,7 @@
 # set before and after calibration, and Sobol' indices with the NN ensemble's spread.
 
 
-include: "uncertainty_common.smk"
+register_targets(emulator_uncertainty_targets)  # emulator_uncertainty_common.smk
 
 
 rule assess_coverage:

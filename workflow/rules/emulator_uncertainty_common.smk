@@ -1,4 +1,4 @@
-# Helpers of workflow/rules/uncertainty.smk: the metamodels with a predictive std, the
+# Helpers of workflow/rules/emulator_uncertainty.smk: the metamodels with a predictive std, the
 # report labels and the final targets (kept apart from the rules, as --lint asks).
 
 
@@ -43,7 +43,7 @@ def ensemble_entries():
             and model_settings(CONFIG, model).is_saltelli]
 
 
-def uncertainty_targets():
+def emulator_uncertainty_targets():
     targets = []
     for model in MODELS:
         if std_methods(model):

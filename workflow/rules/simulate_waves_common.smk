@@ -1,4 +1,4 @@
-# Helpers of the adaptive-design rules (adaptive.smk), kept apart from the rules as
+# Helpers of the adaptive-design rules (simulate_waves.smk), kept apart from the rules as
 # --lint asks.
 
 

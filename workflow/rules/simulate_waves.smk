@@ -5,7 +5,10 @@
 # job runs; a wave after the design stopped (its target met) proposes no run.
 
 
-include: "adaptive_common.smk"
+localrules:
+    scatter_wave,
+    merge_wave_shards,
+    assemble_waves,
 
 
 rule propose_wave:
