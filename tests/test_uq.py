@@ -14,7 +14,7 @@ from metacirc.analysis.uq import (
     summary,
     two_sample_distance,
 )
-from metacirc.plots.uq import plot_prediction_histograms, plot_running_moments
+from metacirc.plots.patient_uq import plot_prediction_histograms, plot_running_moments
 
 MEASURED = {"p_ao_dias": 53.0, "p_pa_sys": 112.0, "sv_lv": 51.0}
 ERRORS = {"p_ao_dias": 0.025, "p_pa_sys": 0.025, "sv_lv": 0.08}

@@ -12,14 +12,14 @@ rule cost_tables:
     output:
         cost=report(
             "results/costs/cost.csv",
-            caption="../report/cost.rst",
+            caption="../report/cost_tables.rst",
             category="Costs",
             labels={"table": "metamodel tasks (CSV)"},
         ),
         cost_tex="results/costs/cost.tex",
         cost_models=report(
             "results/costs/cost_models.csv",
-            caption="../report/cost_models.rst",
+            caption="../report/cost_tables_models.rst",
             category="Costs",
             labels={"table": "0D model tasks (CSV)"},
         ),

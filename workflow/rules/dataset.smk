@@ -10,13 +10,13 @@ rule filter_physiological:
         dataset="results/{model}/dataset.parquet",
         report=report(
             "results/{model}/filter/removed.csv",
-            caption="../report/filter.rst",
+            caption="../report/filter_physiological.rst",
             category="Datasets",
             subcategory="{model}",
         ),
         figure=report(
             "results/{model}/filter/removed.png",
-            caption="../report/filter.rst",
+            caption="../report/filter_physiological.rst",
             category="Datasets",
             subcategory="{model}",
         ),

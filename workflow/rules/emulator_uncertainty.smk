@@ -13,7 +13,7 @@ rule assess_coverage:
     output:
         table=report(
             "results/{model}/assessment/coverage.csv",
-            caption=f"{CAPTIONS}/coverage.rst",
+            caption=f"{CAPTIONS}/assess_coverage.rst",
             category="Emulator uncertainty",
             subcategory="{model}",
             labels=std_labels("coverage (CSV)"),
@@ -21,7 +21,7 @@ rule assess_coverage:
         summary="results/{model}/assessment/coverage_summary.csv",
         figure=report(
             "results/{model}/figures/coverage.png",
-            caption=f"{CAPTIONS}/coverage.rst",
+            caption=f"{CAPTIONS}/assess_coverage.rst",
             category="Emulator uncertainty",
             subcategory="{model}",
             labels=std_labels("reliability diagram"),
@@ -50,7 +50,7 @@ rule ensemble_sensitivity:
     output:
         table=report(
             "results/{model}/sensitivity/ensemble.csv",
-            caption=f"{CAPTIONS}/sobol_ensemble.rst",
+            caption=f"{CAPTIONS}/ensemble_sensitivity.rst",
             category="Emulator uncertainty",
             subcategory="{model}",
             labels=ensemble_labels("ensemble Sobol' (CSV)"),
@@ -58,7 +58,7 @@ rule ensemble_sensitivity:
         summary="results/{model}/sensitivity/ensemble.json",
         figure=report(
             "results/{model}/sensitivity/ensemble.png",
-            caption=f"{CAPTIONS}/sobol_ensemble.rst",
+            caption=f"{CAPTIONS}/ensemble_sensitivity.rst",
             category="Emulator uncertainty",
             subcategory="{model}",
             labels=ensemble_labels("ensemble Sobol' vs 0D"),

@@ -63,7 +63,7 @@ rule compare_history_matching:
             if POSTERIOR["enabled"] else []
         ),
     output:
-        comparison=hm_report("comparison.csv", "history_matching_comparison.rst",
+        comparison=hm_report("comparison.csv", "compare_history_matching.rst",
                              {"table": "beside the full-design posterior"}),
     params:
         design_runs=lambda wildcards: design_runs_of(UQ["pre_model"]),

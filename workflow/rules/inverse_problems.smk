@@ -12,7 +12,7 @@ rule inverse_problems:
     output:
         errors=report(
             "results/{model}/inverse/errors.csv",
-            caption="../report/inverse_errors.rst",
+            caption="../report/inverse_problems_errors.rst",
             category="Inverse problems",
             subcategory="{model}",
             labels={"model": "{model}", "table": "errors (% of range)"},
@@ -22,21 +22,21 @@ rule inverse_problems:
         timing="results/{model}/inverse/timing.json",
         resimulated=report(
             "results/{model}/inverse/resimulated.csv",
-            caption="../report/inverse_resimulated.rst",
+            caption="../report/inverse_problems_resimulated.rst",
             category="Inverse problems",
             subcategory="{model}",
             labels={"model": "{model}", "table": "0D re-simulation"},
         ),
         history=report(
             "results/{model}/inverse/history.png",
-            caption="../report/inverse_history.rst",
+            caption="../report/inverse_problems_history.rst",
             category="Inverse problems",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "parameters against iterations"},
         ),
         recovered=report(
             "results/{model}/inverse/recovered.png",
-            caption="../report/inverse_recovered.rst",
+            caption="../report/inverse_problems_recovered.rst",
             category="Inverse problems",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "recovered against true"},

@@ -7,12 +7,12 @@ rule morris_screening:
     output:
         ranking=report(
             "results/{model}/morris/{variant}/ranking.csv",
-            caption="../report/morris.rst",
+            caption="../report/morris_screening.rst",
             category="Morris screening",
         ),
         figure=report(
             "results/{model}/morris/{variant}/ranking.png",
-            caption="../report/morris.rst",
+            caption="../report/morris_screening.rst",
             category="Morris screening",
         ),
     params:

@@ -10,13 +10,13 @@ rule record_provenance:
     output:
         config=report(
             "results/study/config.yaml",
-            caption="../report/study_config.rst",
+            caption="../report/record_provenance_config.rst",
             category="Study",
             labels={"table": "study config"},
         ),
         versions=report(
             "results/study/software.csv",
-            caption="../report/software.rst",
+            caption="../report/record_provenance_software.rst",
             category="Study",
             labels={"table": "software versions"},
         ),

@@ -16,7 +16,7 @@ rule sensitivity_analysis:
     output:
         table=report(
             "results/{model}/sensitivity/sobol.csv",
-            caption="../report/sobol_table.rst",
+            caption="../report/sensitivity_analysis_table.rst",
             category="Sensitivity",
             subcategory="{model}",
             labels={"model": "{model}", "table": "Sobol' indices (CSV)"},
@@ -26,14 +26,14 @@ rule sensitivity_analysis:
         blocks="results/{model}/sensitivity/blocks.json",
         heatmap=report(
             "results/{model}/sensitivity/heatmap.png",
-            caption="../report/sobol_heatmap.rst",
+            caption="../report/sensitivity_analysis_heatmap.rst",
             category="Sensitivity",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "ST heat maps"},
         ),
         bars=report(
             "results/{model}/sensitivity/bars.png",
-            caption="../report/sobol_bars.rst",
+            caption="../report/sensitivity_analysis_bars.rst",
             category="Sensitivity",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "bar chart"},
@@ -65,7 +65,7 @@ rule plot_signal_sensitivity:
     output:
         figure=report(
             "results/{model}/sensitivity/signal_indices.png",
-            caption="../report/sobol_signal.rst",
+            caption="../report/plot_signal_sensitivity.rst",
             category="Sensitivity",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "indices against time"},

@@ -65,7 +65,7 @@ rule merge_shards:
         simulations="results/{model}/simulations.parquet",
         status=report(
             "results/{model}/status_counts.csv",
-            caption="../report/status_counts.rst",
+            caption="../report/merge_shards.rst",
             category="Datasets",
             subcategory="{model}",
         ),

@@ -96,20 +96,20 @@ rule assemble_waves:
         simulations="results/{model}/simulations.parquet",
         status=report(
             "results/{model}/status_counts.csv",
-            caption="../report/status_counts.rst",
+            caption="../report/merge_shards.rst",
             category="Datasets",
             subcategory="{model}",
         ),
         waves=report(
             "results/{model}/design/waves.csv",
-            caption="../report/adaptive_waves.rst",
+            caption="../report/assemble_waves.rst",
             category="Datasets",
             subcategory="{model}",
             labels={"model": "{model}", "table": "adaptive waves"},
         ),
         figure=report(
             "results/{model}/design/waves.png",
-            caption="../report/adaptive_waves.rst",
+            caption="../report/assemble_waves.rst",
             category="Datasets",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "adaptive waves"},

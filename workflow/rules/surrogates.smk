@@ -51,7 +51,7 @@ rule assess_surrogates:
     output:
         metrics=report(
             "results/{model}/assessment/metrics.csv",
-            caption="../report/metrics.rst",
+            caption="../report/assess_surrogates_metrics.rst",
             category="Metamodels",
             subcategory="{model}",
             labels={"model": "{model}", "table": "metrics (CSV)"},
@@ -60,7 +60,7 @@ rule assess_surrogates:
         design_metrics="results/{model}/assessment/metrics_design_rows.csv",
         test_sets=report(
             "results/{model}/assessment/test_sets.csv",
-            caption="../report/test_sets.rst",
+            caption="../report/assess_surrogates_test_sets.rst",
             category="Metamodels",
             subcategory="{model}",
             labels={"model": "{model}", "table": "independent vs held-out test set"},
@@ -70,7 +70,7 @@ rule assess_surrogates:
         figures=[
             report(
                 f"results/{{model}}/figures/{figure}.png",
-                caption=f"../report/{figure}.rst",
+                caption=f"../report/assess_surrogates_{figure}.rst",
                 category="Metamodels",
                 subcategory="{model}",
                 labels={"model": "{model}", "figure": figure},
@@ -106,7 +106,7 @@ rule plot_signal_predictions:
     output:
         examples=report(
             "results/{model}/figures/rnn_examples.png",
-            caption="../report/rnn_examples.rst",
+            caption="../report/plot_signal_predictions_examples.rst",
             category="Metamodels",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "rnn_examples"},
@@ -114,7 +114,7 @@ rule plot_signal_predictions:
         examples_pdf="results/{model}/figures/rnn_examples.pdf",
         error=report(
             "results/{model}/figures/signal_error.png",
-            caption="../report/signal_error.rst",
+            caption="../report/plot_signal_predictions_error.rst",
             category="Metamodels",
             subcategory="{model}",
             labels={"model": "{model}", "figure": "signal_error"},

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 from metacirc.io import read_table, write_table
-from metacirc.plots.uncertainty import plot_reliability
+from metacirc.plots.emulator_uncertainty import plot_reliability
 from metacirc.stages.assess_coverage import LEVELS, assess_coverage, coverage_summary
 from metacirc.surrogates.registry import METHODS
 from metacirc.surrogates.saved import load_largest

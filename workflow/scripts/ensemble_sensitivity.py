@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 
 from metacirc.io import read_table, write_json, write_table
-from metacirc.plots.uncertainty import plot_ensemble_sobol
+from metacirc.plots.emulator_uncertainty import plot_ensemble_sobol
 from metacirc.stages.ensemble_sensitivity import ensemble_sensitivity
 from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.saved import load_largest

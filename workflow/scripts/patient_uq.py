@@ -10,7 +10,7 @@ import numba
 import pandas as pd
 from metacirc.analysis.uq import two_sample_distance
 from metacirc.io import read_table, write_json, write_latex, write_table
-from metacirc.plots.uq import plot_prediction_histograms, plot_running_moments
+from metacirc.plots.patient_uq import plot_prediction_histograms, plot_running_moments
 from metacirc.stages.patient_uq import patient_uq, reference_count, reference_least_squares
 from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.saved import load_largest

@@ -81,7 +81,7 @@ def with_measured_inputs(forward, columns: Sequence[int]):
     (:func:`measurement_prior_sigma`), the misfit of :func:`solve_inverse` gains the prior
     term ``Σ_i ((x_i − x_i,measured)/σ_i)²``: the measured inputs are estimated, not held.
     """
-    import tensorflow as tf
+    import tensorflow as tf  # here, not at the top: keeps TensorFlow out of import time
 
     index = tf.constant(np.asarray(columns, dtype=np.int32))
 

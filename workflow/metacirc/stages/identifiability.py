@@ -113,7 +113,7 @@ def row_scaled(forward, sigma: np.ndarray, starts: int, n_profiled: int, points:
     """``forward`` divided by each problem's own σ, for :func:`profile_likelihood`'s row
     layout (problem, profiled input, grid point, start): targets are then divided by σ too
     and the solver's output scale is 1."""
-    import tensorflow as tf
+    import tensorflow as tf  # here, not at the top: keeps TensorFlow out of import time
 
     per_row = np.repeat(np.atleast_2d(sigma), n_profiled * points * starts, axis=0)
     inv = tf.constant(1.0 / per_row, tf.float32)

@@ -98,7 +98,7 @@ def patient_posterior(
                       zip(names, pre_nn.lower, strict=True)])
     estimated = [n for n, e in zip(names, estimate, strict=True) if e]
     columns = [pre_nn.output_names.index(k) for k in measured]
-    import tensorflow as tf
+    import tensorflow as tf  # here, not at the top: keeps TensorFlow out of import time
 
     full = pre_nn.tensorflow_forward()
 

@@ -142,7 +142,7 @@ def measurement_inverse(
     training standard deviation; ``uq["fixed_inputs"]`` are held at their values, the other
     inputs estimated. Returns the solver's result and the names of the estimated inputs.
     """
-    import tensorflow as tf
+    import tensorflow as tf  # here, not at the top: keeps TensorFlow out of import time
 
     names = pre_nn.input_names
     measured = list(samples.columns)

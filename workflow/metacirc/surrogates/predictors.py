@@ -5,15 +5,17 @@ deviation of chosen outputs of a saved metamodel, through NumPy (the networks' w
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pandas as pd
 
-from metacirc.analysis.posterior import Predictor
 from metacirc.surrogates.base import Surrogate
 from metacirc.surrogates.numpy_forward import network_forward, supports_numpy_forward
 
+#: ``x (n, d) -> (mean (n, k), std (n, k))``: the ``Predictor`` of
+#: :mod:`metacirc.analysis.posterior`, which this layer does not import.
+BatchPrediction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 #: Forward passes of the sampler's predictors: ``numpy`` (the networks' weights in
 #: :mod:`metacirc.surrogates.numpy_forward`, float32 arithmetic as trained: no per-call
 #: TensorFlow dispatch) or ``tensorflow`` (one compiled call).
@@ -26,7 +28,7 @@ def _checked_backend(backend: str) -> None:
 
 
 def network_predictor(surrogate: Surrogate, columns: Sequence[str],
-                      backend: str = "numpy") -> Predictor:
+                      backend: str = "numpy") -> BatchPrediction:
     """Batched prediction of ``columns`` with zero emulator standard deviation: a NumPy
     forward pass where the surrogate is a plain dense network (``backend="numpy"``), else
     its compiled TensorFlow forward map."""
@@ -40,7 +42,7 @@ def network_predictor(surrogate: Surrogate, columns: Sequence[str],
             return mean, np.zeros_like(mean)
 
         return predict_numpy
-    import tensorflow as tf
+    import tensorflow as tf  # here, not at the top: keeps TensorFlow out of import time
 
     forward = surrogate.tensorflow_forward()
     compiled = tf.function(lambda x: tf.gather(forward(x), index, axis=1),
@@ -54,7 +56,7 @@ def network_predictor(surrogate: Surrogate, columns: Sequence[str],
 
 
 def ensemble_predictor(surrogate: Surrogate, columns: Sequence[str],
-                       backend: str = "numpy") -> Predictor:
+                       backend: str = "numpy") -> BatchPrediction:
     """Mean and calibrated predictive standard deviation of ``columns`` of a metamodel with
     its own spread (``has_std``, e.g. ``nn_ensemble``): its NumPy forward pass where it has
     one (:meth:`~metacirc.surrogates.base.Surrogate.numpy_predictor`, ``backend="numpy"``;
