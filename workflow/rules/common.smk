@@ -103,7 +103,7 @@ def adaptive_waves(model):
 
 wildcard_constraints:
     wave=r"\d+",
-    model=ALL_ENTRIES,
+    entry=ALL_ENTRIES,
     # every method swept somewhere: an entry's own `methods` may name one the global list lacks
     method="|".join(sorted({m for swept in SWEPT_METHODS.values() for m in swept})) or "no_method",
     scatteritem=r"\d+-of-\d+",
@@ -111,7 +111,7 @@ wildcard_constraints:
 
 def space_file(wildcards):
     """The parameter-space file of the model of a job (an input, so edits rerun it)."""
-    return space_file_of(CONFIG, wildcards.model)
+    return space_file_of(CONFIG, wildcards.entry)
 
 
 def settings_of(*fields):
@@ -122,7 +122,7 @@ def settings_of(*fields):
     """
 
     def params(wildcards):
-        settings = dataclasses.asdict(model_settings(CONFIG, wildcards.model))
+        settings = dataclasses.asdict(model_settings(CONFIG, wildcards.entry))
         settings["space_file"] = space_file(wildcards)
         keep = set(MODEL_FIELDS) | set(fields)
         # a built-in model's simulator (None) is left out: its params stay as they were
@@ -137,7 +137,7 @@ def morris_settings(wildcards):
     morris = CONFIG["morris"]
     seed = morris["seed"]
     if seed is None:
-        seed = derive_seed(CONFIG["seed"], "morris", wildcards.model, wildcards.variant)
+        seed = derive_seed(CONFIG["seed"], "morris", wildcards.entry, wildcards.variant)
     return {"trajectories": morris["trajectories"], "levels": morris["levels"], "seed": seed}
 
 
@@ -148,9 +148,9 @@ def has_test_design(model):
 
 def independent_test_set(wildcards):
     """Input of the split: the entry's filtered independent test set, or nothing."""
-    if not has_test_design(wildcards.model):
+    if not has_test_design(wildcards.entry):
         return []
-    return f"results/{wildcards.model}/test_design/dataset.parquet"
+    return f"results/{wildcards.entry}/test_design/dataset.parquet"
 
 
 def dataset_targets():
@@ -191,8 +191,8 @@ def surrogate_params(wildcards):
 def method_metrics(wildcards):
     """The metrics table of every method swept on the model of the job."""
     return [
-        f"results/{wildcards.model}/assessment/methods/{method}.csv"
-        for method in SWEPT_METHODS[wildcards.model]
+        f"results/{wildcards.entry}/assessment/methods/{method}.csv"
+        for method in SWEPT_METHODS[wildcards.entry]
     ]
 
 
@@ -220,8 +220,8 @@ def signal_method(model):
 
 def sensitivity_surrogates(wildcards):
     """The metamodels of the Sobol' study (metacirc.study.roles.sensitivity_methods)."""
-    methods = roles.sensitivity_methods(SWEPT_METHODS.get(wildcards.model, []))
-    return [f"results/{wildcards.model}/surrogates/{m}" for m in methods]
+    methods = roles.sensitivity_methods(SWEPT_METHODS.get(wildcards.entry, []))
+    return [f"results/{wildcards.entry}/surrogates/{m}" for m in methods]
 
 
 @functools.cache
@@ -236,8 +236,8 @@ def sensitivity_params(wildcards):
         "nn_base_samples": sensitivity["nn_base_samples"],
         "bootstrap_resamples": sensitivity["bootstrap_resamples"],
         "conf_level": sensitivity["conf_level"],
-        "bar_output": sensitivity["bar_outputs"].get(wildcards.model),
-        "seed": derive_seed(CONFIG["seed"], "sensitivity", wildcards.model),
+        "bar_output": sensitivity["bar_outputs"].get(wildcards.entry),
+        "seed": derive_seed(CONFIG["seed"], "sensitivity", wildcards.entry),
     }
 
 
@@ -258,12 +258,12 @@ def inverse_options(wildcards):
     """Rule params: the inverse section (less other entries' settings), the entry's own
     estimate/fixed/shown settings and the job's seed."""
     inverse = {k: v for k, v in CONFIG["inverse"].items() if k != "entries"}
-    return {**inverse, "entry": CONFIG["inverse"]["entries"].get(wildcards.model, {}),
-            "seed": derive_seed(CONFIG["seed"], "inverse", wildcards.model)}
+    return {**inverse, "entry": CONFIG["inverse"]["entries"].get(wildcards.entry, {}),
+            "seed": derive_seed(CONFIG["seed"], "inverse", wildcards.entry)}
 
 
 def inverse_surrogate(wildcards):
-    return f"results/{wildcards.model}/surrogates/{inverse_method(wildcards.model)}"
+    return f"results/{wildcards.entry}/surrogates/{inverse_method(wildcards.entry)}"
 
 
 #: Captions, by absolute path: a report() built in a helper function resolves a relative
@@ -322,12 +322,12 @@ def fit_priority(wildcards):
     UQ's and the posterior's) start before the others, so that those chains run beside the
     remaining fits instead of alone at the end of the study (on 2 cores that tail was
     4-5 minutes); every other sweep 0."""
-    wanted = {inverse_surrogate(SimpleNamespace(model=m)) for m in inverse_entries()}
+    wanted = {inverse_surrogate(SimpleNamespace(entry=m)) for m in inverse_entries()}
     if UQ["enabled"]:
         wanted |= {uq_surrogate(role)(wildcards) for role in ("pre_model", "post_model")}
         if POSTERIOR["enabled"]:
             wanted.add(posterior_emulator(wildcards))
-    path = f"results/{wildcards.model}/surrogates/{wildcards.method}"
+    path = f"results/{wildcards.entry}/surrogates/{wildcards.method}"
     return APPLICATION_PRIORITY if path in wanted else 0
 
 

@@ -3,29 +3,29 @@ register_targets(dataset_targets)  # workflow/rules/common.smk
 
 rule filter_physiological:
     input:
-        simulations="results/{model}/simulations.parquet",
-        status="results/{model}/status_counts.csv",
+        simulations="results/{entry}/simulations.parquet",
+        status="results/{entry}/status_counts.csv",
         space=space_file,
     output:
-        dataset="results/{model}/dataset.parquet",
+        dataset="results/{entry}/dataset.parquet",
         report=report(
-            "results/{model}/filter/removed.csv",
+            "results/{entry}/filter/removed.csv",
             caption="../report/filter_physiological.rst",
             category="Datasets",
-            subcategory="{model}",
+            subcategory="{entry}",
         ),
         figure=report(
-            "results/{model}/filter/removed.png",
+            "results/{entry}/filter/removed.png",
             caption="../report/filter_physiological.rst",
             category="Datasets",
-            subcategory="{model}",
+            subcategory="{entry}",
         ),
     params:
         settings=settings_of("filter_ranges"),
     log:
-        "logs/filter_physiological/{model}.log",
+        "logs/filter_physiological/{entry}.log",
     benchmark:
-        "benchmarks/rules/filter_physiological/{model}.tsv"
+        "benchmarks/rules/filter_physiological/{entry}.tsv"
     threads: 1
     priority: DATA_PRIORITY
     resources:
@@ -39,42 +39,42 @@ rule filter_physiological:
 
 use rule filter_physiological as filter_test_design with:
     input:
-        simulations="results/{model}/test_design/simulations.parquet",
-        status="results/{model}/test_design/status_counts.csv",
+        simulations="results/{entry}/test_design/simulations.parquet",
+        status="results/{entry}/test_design/status_counts.csv",
         space=space_file,
     output:
-        dataset="results/{model}/test_design/dataset.parquet",
-        report="results/{model}/test_design/filter/removed.csv",
-        figure="results/{model}/test_design/filter/removed.png",
+        dataset="results/{entry}/test_design/dataset.parquet",
+        report="results/{entry}/test_design/filter/removed.csv",
+        figure="results/{entry}/test_design/filter/removed.png",
     log:
-        "logs/filter_test_design/{model}.log",
+        "logs/filter_test_design/{entry}.log",
     benchmark:
-        "benchmarks/rules/filter_test_design/{model}.tsv"
+        "benchmarks/rules/filter_test_design/{entry}.tsv"
 
 
 rule split_dataset:
     input:
-        dataset="results/{model}/dataset.parquet",
+        dataset="results/{entry}/dataset.parquet",
         # the independent test set, where the entry has one (test_design)
         test_dataset=independent_test_set,
     output:
-        split="results/{model}/split/split.parquet",
-        train="results/{model}/split/train.parquet",
-        test="results/{model}/split/test.parquet",
-        design_test="results/{model}/split/design_test.parquet",
-        sizes="results/{model}/split/training_sizes.json",
+        split="results/{entry}/split/split.parquet",
+        train="results/{entry}/split/train.parquet",
+        test="results/{entry}/split/test.parquet",
+        design_test="results/{entry}/split/design_test.parquet",
+        sizes="results/{entry}/split/training_sizes.json",
     params:
         test_fraction=CONFIG["split"]["test_fraction"],
         training_sizes=CONFIG["split"]["training_sizes"],
         train_on=CONFIG["filter"]["train_on"],
-        seed=lambda wildcards: model_settings(CONFIG, wildcards.model).split_seed,
+        seed=lambda wildcards: model_settings(CONFIG, wildcards.entry).split_seed,
         # nested training subsets in the design's order where its prefixes are designs too
-        ordered=lambda wildcards: model_settings(CONFIG, wildcards.model).design_scheme
+        ordered=lambda wildcards: model_settings(CONFIG, wildcards.entry).design_scheme
         in ("sobol", "adaptive"),
     log:
-        "logs/split_dataset/{model}.log",
+        "logs/split_dataset/{entry}.log",
     benchmark:
-        "benchmarks/rules/split_dataset/{model}.tsv"
+        "benchmarks/rules/split_dataset/{entry}.tsv"
     threads: 1
     priority: DATA_PRIORITY
     resources:

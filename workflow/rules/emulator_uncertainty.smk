@@ -7,30 +7,30 @@ register_targets(emulator_uncertainty_targets)  # emulator_uncertainty_common.sm
 
 rule assess_coverage:
     input:
-        train="results/{model}/split/train.parquet",
-        test="results/{model}/split/test.parquet",
+        train="results/{entry}/split/train.parquet",
+        test="results/{entry}/split/test.parquet",
         surrogates=std_surrogates,
     output:
         table=report(
-            "results/{model}/assessment/coverage.csv",
+            "results/{entry}/assessment/coverage.csv",
             caption=f"{CAPTIONS}/assess_coverage.rst",
             category="Emulator uncertainty",
-            subcategory="{model}",
+            subcategory="{entry}",
             labels=std_labels("coverage (CSV)"),
         ),
-        summary="results/{model}/assessment/coverage_summary.csv",
+        summary="results/{entry}/assessment/coverage_summary.csv",
         figure=report(
-            "results/{model}/figures/coverage.png",
+            "results/{entry}/figures/coverage.png",
             caption=f"{CAPTIONS}/assess_coverage.rst",
             category="Emulator uncertainty",
-            subcategory="{model}",
+            subcategory="{entry}",
             labels=std_labels("reliability diagram"),
         ),
-        pdf="results/{model}/figures/coverage.pdf",
+        pdf="results/{entry}/figures/coverage.pdf",
     log:
-        "logs/assess_coverage/{model}.log",
+        "logs/assess_coverage/{entry}.log",
     benchmark:
-        "benchmarks/rules/assess_coverage/{model}.tsv"
+        "benchmarks/rules/assess_coverage/{entry}.tsv"
     threads: 1
     resources:
         mem_mb=measured("assess_coverage", "mem_mb"),
@@ -43,34 +43,34 @@ rule assess_coverage:
 
 rule ensemble_sensitivity:
     input:
-        sobol="results/{model}/sensitivity/sobol.csv",
-        blocks="results/{model}/sensitivity/blocks.json",
+        sobol="results/{entry}/sensitivity/sobol.csv",
+        blocks="results/{entry}/sensitivity/blocks.json",
         ensemble=ensemble_surrogate,
         space=space_file,
     output:
         table=report(
-            "results/{model}/sensitivity/ensemble.csv",
+            "results/{entry}/sensitivity/ensemble.csv",
             caption=f"{CAPTIONS}/ensemble_sensitivity.rst",
             category="Emulator uncertainty",
-            subcategory="{model}",
+            subcategory="{entry}",
             labels=ensemble_labels("ensemble Sobol' (CSV)"),
         ),
-        summary="results/{model}/sensitivity/ensemble.json",
+        summary="results/{entry}/sensitivity/ensemble.json",
         figure=report(
-            "results/{model}/sensitivity/ensemble.png",
+            "results/{entry}/sensitivity/ensemble.png",
             caption=f"{CAPTIONS}/ensemble_sensitivity.rst",
             category="Emulator uncertainty",
-            subcategory="{model}",
+            subcategory="{entry}",
             labels=ensemble_labels("ensemble Sobol' vs 0D"),
         ),
-        pdf="results/{model}/sensitivity/ensemble.pdf",
+        pdf="results/{entry}/sensitivity/ensemble.pdf",
     params:
         settings=settings_of(),
         sensitivity=sensitivity_params,
     log:
-        "logs/ensemble_sensitivity/{model}.log",
+        "logs/ensemble_sensitivity/{entry}.log",
     benchmark:
-        "benchmarks/rules/ensemble_sensitivity/{model}.tsv"
+        "benchmarks/rules/ensemble_sensitivity/{entry}.tsv"
     threads: 1
     resources:
         mem_mb=measured("ensemble_sensitivity", "mem_mb"),

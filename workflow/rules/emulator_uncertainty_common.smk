@@ -9,13 +9,13 @@ def std_methods(model):
 
 
 def std_surrogates(wildcards):
-    return [f"results/{wildcards.model}/surrogates/{m}" for m in std_methods(wildcards.model)]
+    return [f"results/{wildcards.entry}/surrogates/{m}" for m in std_methods(wildcards.entry)]
 
 
 def std_labels(figure):
     """Report labels of an uncertainty result: the entry, the methods shown, the figure."""
-    return lambda wildcards: {"model": wildcards.model, "figure": figure,
-                              "method": ", ".join(std_methods(wildcards.model))}
+    return lambda wildcards: {"model": wildcards.entry, "figure": figure,
+                              "method": ", ".join(std_methods(wildcards.entry))}
 
 
 def ensemble_method(model):
@@ -25,13 +25,13 @@ def ensemble_method(model):
 
 def ensemble_surrogate(wildcards):
     """The metamodel of the ensemble Sobol' study (the registry's role ``ensemble_sobol``)."""
-    return f"results/{wildcards.model}/surrogates/{ensemble_method(wildcards.model)}"
+    return f"results/{wildcards.entry}/surrogates/{ensemble_method(wildcards.entry)}"
 
 
 def ensemble_labels(figure):
     """Report labels of an ensemble Sobol' result: the entry, the ensemble, the figure."""
-    return lambda wildcards: {"model": wildcards.model, "figure": figure,
-                              "method": ensemble_method(wildcards.model)}
+    return lambda wildcards: {"model": wildcards.entry, "figure": figure,
+                              "method": ensemble_method(wildcards.entry)}
 
 
 def ensemble_entries():

@@ -5,50 +5,50 @@ register_targets(inverse_targets)  # workflow/rules/common.smk
 
 rule inverse_problems:
     input:
-        train="results/{model}/split/train.parquet",
-        test="results/{model}/split/test.parquet",
+        train="results/{entry}/split/train.parquet",
+        test="results/{entry}/split/test.parquet",
         space=space_file,
         surrogate=inverse_surrogate,
     output:
         errors=report(
-            "results/{model}/inverse/errors.csv",
+            "results/{entry}/inverse/errors.csv",
             caption="../report/inverse_problems_errors.rst",
             category="Inverse problems",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "errors (% of range)"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "errors (% of range)"},
         ),
-        latex="results/{model}/inverse/errors.tex",
-        estimates="results/{model}/inverse/estimates.csv",
-        timing="results/{model}/inverse/timing.json",
+        latex="results/{entry}/inverse/errors.tex",
+        estimates="results/{entry}/inverse/estimates.csv",
+        timing="results/{entry}/inverse/timing.json",
         resimulated=report(
-            "results/{model}/inverse/resimulated.csv",
+            "results/{entry}/inverse/resimulated.csv",
             caption="../report/inverse_problems_resimulated.rst",
             category="Inverse problems",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "0D re-simulation"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "0D re-simulation"},
         ),
         history=report(
-            "results/{model}/inverse/history.png",
+            "results/{entry}/inverse/history.png",
             caption="../report/inverse_problems_history.rst",
             category="Inverse problems",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "parameters against iterations"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "parameters against iterations"},
         ),
         recovered=report(
-            "results/{model}/inverse/recovered.png",
+            "results/{entry}/inverse/recovered.png",
             caption="../report/inverse_problems_recovered.rst",
             category="Inverse problems",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "recovered against true"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "recovered against true"},
         ),
-        pdfs=["results/{model}/inverse/history.pdf", "results/{model}/inverse/recovered.pdf"],
+        pdfs=["results/{entry}/inverse/history.pdf", "results/{entry}/inverse/recovered.pdf"],
     params:
         settings=settings_of(),
         inverse=inverse_options,
     log:
-        "logs/inverse_problems/{model}.log",
+        "logs/inverse_problems/{entry}.log",
     benchmark:
-        "benchmarks/rules/inverse_problems/{model}.tsv"
+        "benchmarks/rules/inverse_problems/{entry}.tsv"
     threads: CONFIG["surrogates"]["threads"]
     priority: APPLICATION_PRIORITY
     resources:

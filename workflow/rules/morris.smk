@@ -6,12 +6,12 @@ rule morris_screening:
         space=space_file,
     output:
         ranking=report(
-            "results/{model}/morris/{variant}/ranking.csv",
+            "results/{entry}/morris/{variant}/ranking.csv",
             caption="../report/morris_screening.rst",
             category="Morris screening",
         ),
         figure=report(
-            "results/{model}/morris/{variant}/ranking.png",
+            "results/{entry}/morris/{variant}/ranking.png",
             caption="../report/morris_screening.rst",
             category="Morris screening",
         ),
@@ -19,9 +19,9 @@ rule morris_screening:
         settings=settings_of(),
         morris=morris_settings,
     log:
-        "logs/morris_screening/{model}/{variant}.log",
+        "logs/morris_screening/{entry}/{variant}.log",
     benchmark:
-        "benchmarks/rules/morris_screening/{model}/{variant}.tsv"
+        "benchmarks/rules/morris_screening/{entry}/{variant}.tsv"
     threads: CONFIG["morris"]["threads"]
     resources:
         mem_mb=measured("morris_screening", "mem_mb"),

@@ -60,38 +60,38 @@ rule patient_posterior:
 
 rule identifiability:
     input:
-        train="results/{model}/split/train.parquet",
-        test="results/{model}/split/test.parquet",
+        train="results/{entry}/split/train.parquet",
+        test="results/{entry}/split/test.parquet",
         space=space_file,
         surrogate=inverse_surrogate,
     output:
         table=report(
-            "results/{model}/inverse/identifiability.csv",
+            "results/{entry}/inverse/identifiability.csv",
             caption="../report/identifiability.rst",
             category="Identifiability",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "identifiable inputs"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "identifiable inputs"},
         ),
-        fisher="results/{model}/inverse/fisher.csv",
-        profiles="results/{model}/inverse/profiles.csv",
-        timing="results/{model}/inverse/identifiability_timing.json",
+        fisher="results/{entry}/inverse/fisher.csv",
+        profiles="results/{entry}/inverse/profiles.csv",
+        timing="results/{entry}/inverse/identifiability_timing.json",
         figure=report(
-            "results/{model}/inverse/profiles.png",
+            "results/{entry}/inverse/profiles.png",
             caption="../report/identifiability_profiles.rst",
             category="Identifiability",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "profile likelihoods"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "profile likelihoods"},
         ),
-        pdf="results/{model}/inverse/profiles.pdf",
+        pdf="results/{entry}/inverse/profiles.pdf",
     params:
         uq=UQ,
         identifiability=IDENTIFIABILITY,
         solver=INVERSE_SOLVER,
-        seed=lambda wildcards: derive_seed(CONFIG["seed"], "identifiability", wildcards.model),
+        seed=lambda wildcards: derive_seed(CONFIG["seed"], "identifiability", wildcards.entry),
     log:
-        "logs/identifiability/{model}.log",
+        "logs/identifiability/{entry}.log",
     benchmark:
-        "benchmarks/rules/identifiability/{model}.tsv"
+        "benchmarks/rules/identifiability/{entry}.tsv"
     threads: CONFIG["surrogates"]["threads"]
     priority: APPLICATION_PRIORITY
     resources:
@@ -105,46 +105,46 @@ rule identifiability:
 
 rule clinical_inverse:
     input:
-        train="results/{model}/split/train.parquet",
-        test="results/{model}/split/test.parquet",
+        train="results/{entry}/split/train.parquet",
+        test="results/{entry}/split/test.parquet",
         space=space_file,
         surrogate=inverse_surrogate,
-        free_estimates="results/{model}/inverse/estimates.csv",
+        free_estimates="results/{entry}/inverse/estimates.csv",
     output:
         bands=report(
-            "results/{model}/inverse/clinical_bands.csv",
+            "results/{entry}/inverse/clinical_bands.csv",
             caption="../report/clinical_inverse_bands.rst",
             category="Identifiability",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "clinical inverse: error by severity"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "clinical inverse: error by severity"},
         ),
-        estimates="results/{model}/inverse/clinical_estimates.csv",
-        profiles="results/{model}/inverse/clinical_profiles.csv",
+        estimates="results/{entry}/inverse/clinical_estimates.csv",
+        profiles="results/{entry}/inverse/clinical_profiles.csv",
         severity=report(
-            "results/{model}/inverse/stenosis_identifiability.csv",
+            "results/{entry}/inverse/stenosis_identifiability.csv",
             caption="../report/clinical_inverse_stenosis.rst",
             category="Identifiability",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "stenosis identifiability by severity"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "stenosis identifiability by severity"},
         ),
-        timing="results/{model}/inverse/clinical_timing.json",
+        timing="results/{entry}/inverse/clinical_timing.json",
         figure=report(
-            "results/{model}/inverse/clinical_profiles.png",
+            "results/{entry}/inverse/clinical_profiles.png",
             caption="../report/clinical_inverse_profiles.rst",
             category="Identifiability",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "clinical stenosis profiles"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "clinical stenosis profiles"},
         ),
-        pdf="results/{model}/inverse/clinical_profiles.pdf",
+        pdf="results/{entry}/inverse/clinical_profiles.pdf",
     params:
         uq=UQ,
         identifiability=IDENTIFIABILITY,
         solver=INVERSE_SOLVER,
-        seed=lambda wildcards: derive_seed(CONFIG["seed"], "clinical_inverse", wildcards.model),
+        seed=lambda wildcards: derive_seed(CONFIG["seed"], "clinical_inverse", wildcards.entry),
     log:
-        "logs/clinical_inverse/{model}.log",
+        "logs/clinical_inverse/{entry}.log",
     benchmark:
-        "benchmarks/rules/clinical_inverse/{model}.tsv"
+        "benchmarks/rules/clinical_inverse/{entry}.tsv"
     threads: CONFIG["surrogates"]["threads"]
     priority: APPLICATION_PRIORITY
     resources:

@@ -6,18 +6,18 @@ rule sample_design:
     input:
         space=space_file,
     output:
-        design="results/{model}/design.parquet",
-        metadata="results/{model}/design.json",
+        design="results/{entry}/design.parquet",
+        metadata="results/{entry}/design.json",
     params:
         settings=settings_of(
             "base_samples", "second_order", "sampling_seed", "design_scheme", "design_runs"
         ),
     log:
-        "logs/sample_design/{model}.log",
+        "logs/sample_design/{entry}.log",
     wildcard_constraints:
-        model=SAMPLED_ENTRIES,
+        entry=SAMPLED_ENTRIES,
     benchmark:
-        "benchmarks/rules/sample_design/{model}.tsv"
+        "benchmarks/rules/sample_design/{entry}.tsv"
     threads: 1
     priority: DATA_PRIORITY
     resources:
@@ -33,8 +33,8 @@ rule sample_test_design:
     input:
         space=space_file,
     output:
-        design="results/{model}/test_design/design.parquet",
-        metadata="results/{model}/test_design/design.json",
+        design="results/{entry}/test_design/design.parquet",
+        metadata="results/{entry}/test_design/design.json",
     params:
         settings=settings_of(
             "test_design", "test_seed", "base_samples", "second_order", "design_scheme",
@@ -42,9 +42,9 @@ rule sample_test_design:
         ),
         test_fraction=CONFIG["split"]["test_fraction"],
     log:
-        "logs/sample_test_design/{model}.log",
+        "logs/sample_test_design/{entry}.log",
     benchmark:
-        "benchmarks/rules/sample_test_design/{model}.tsv"
+        "benchmarks/rules/sample_test_design/{entry}.tsv"
     threads: 1
     priority: DATA_PRIORITY
     resources:

@@ -8,46 +8,46 @@ localrules:
 
 rule sensitivity_analysis:
     input:
-        design="results/{model}/design.parquet",
-        design_info="results/{model}/design.json",
-        simulations="results/{model}/simulations.parquet",
+        design="results/{entry}/design.parquet",
+        design_info="results/{entry}/design.json",
+        simulations="results/{entry}/simulations.parquet",
         space=space_file,
         surrogates=sensitivity_surrogates,
     output:
         table=report(
-            "results/{model}/sensitivity/sobol.csv",
+            "results/{entry}/sensitivity/sobol.csv",
             caption="../report/sensitivity_analysis_table.rst",
             category="Sensitivity",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "Sobol' indices (CSV)"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "Sobol' indices (CSV)"},
         ),
-        latex="results/{model}/sensitivity/sobol.tex",
-        agreement="results/{model}/sensitivity/agreement.csv",
-        blocks="results/{model}/sensitivity/blocks.json",
+        latex="results/{entry}/sensitivity/sobol.tex",
+        agreement="results/{entry}/sensitivity/agreement.csv",
+        blocks="results/{entry}/sensitivity/blocks.json",
         heatmap=report(
-            "results/{model}/sensitivity/heatmap.png",
+            "results/{entry}/sensitivity/heatmap.png",
             caption="../report/sensitivity_analysis_heatmap.rst",
             category="Sensitivity",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "ST heat maps"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "ST heat maps"},
         ),
         bars=report(
-            "results/{model}/sensitivity/bars.png",
+            "results/{entry}/sensitivity/bars.png",
             caption="../report/sensitivity_analysis_bars.rst",
             category="Sensitivity",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "bar chart"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "bar chart"},
         ),
-        pdfs=["results/{model}/sensitivity/heatmap.pdf", "results/{model}/sensitivity/bars.pdf"],
-        signal="results/{model}/sensitivity/signal_sobol.parquet",
+        pdfs=["results/{entry}/sensitivity/heatmap.pdf", "results/{entry}/sensitivity/bars.pdf"],
+        signal="results/{entry}/sensitivity/signal_sobol.parquet",
     params:
         settings=settings_of("second_order", "design_scheme"),
         sensitivity=sensitivity_params,
         threads=CONFIG["surrogates"]["threads"],
     log:
-        "logs/sensitivity_analysis/{model}.log",
+        "logs/sensitivity_analysis/{entry}.log",
     benchmark:
-        "benchmarks/rules/sensitivity_analysis/{model}.tsv"
+        "benchmarks/rules/sensitivity_analysis/{entry}.tsv"
     threads: CONFIG["surrogates"]["threads"]
     resources:
         mem_mb=measured("sensitivity_analysis", "mem_mb"),
@@ -60,21 +60,21 @@ rule sensitivity_analysis:
 
 rule plot_signal_sensitivity:
     input:
-        signal="results/{model}/sensitivity/signal_sobol.parquet",
+        signal="results/{entry}/sensitivity/signal_sobol.parquet",
         space=space_file,
     output:
         figure=report(
-            "results/{model}/sensitivity/signal_indices.png",
+            "results/{entry}/sensitivity/signal_indices.png",
             caption="../report/plot_signal_sensitivity.rst",
             category="Sensitivity",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "indices against time"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "indices against time"},
         ),
-        pdf="results/{model}/sensitivity/signal_indices.pdf",
+        pdf="results/{entry}/sensitivity/signal_indices.pdf",
     params:
         settings=settings_of(),
     log:
-        "logs/plot_signal_sensitivity/{model}.log",
+        "logs/plot_signal_sensitivity/{entry}.log",
     threads: 1
     resources:
         mem_mb=grow(2000),

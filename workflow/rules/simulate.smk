@@ -12,13 +12,13 @@ localrules:
 
 rule scatter_design:
     input:
-        design="results/{model}/design.parquet",
+        design="results/{entry}/design.parquet",
     output:
-        scatter.simulate("results/{{model}}/shards/{scatteritem}.design.parquet"),
+        scatter.simulate("results/{{entry}}/shards/{scatteritem}.design.parquet"),
     log:
-        "logs/scatter_design/{model}.log",
+        "logs/scatter_design/{entry}.log",
     benchmark:
-        "benchmarks/rules/scatter_design/{model}.tsv"
+        "benchmarks/rules/scatter_design/{entry}.tsv"
     threads: 1
     priority: DATA_PRIORITY
     resources:
@@ -32,20 +32,20 @@ rule scatter_design:
 
 rule simulate_shard:
     input:
-        design="results/{model}/shards/{scatteritem}.design.parquet",
+        design="results/{entry}/shards/{scatteritem}.design.parquet",
         space=space_file,
         # a user entry's build and environment (workflow/rules/user_models.smk)
         simulator=user_shard_needs,
     output:
-        "results/{model}/shards/{scatteritem}.parquet",
+        "results/{entry}/shards/{scatteritem}.parquet",
     params:
         # simulation.batch_size is no param: the script reads it from the config, so that
         # changing it (results do not depend on it) reruns nothing
         settings=settings_of(),
     log:
-        "logs/simulate_shard/{model}/{scatteritem}.log",
+        "logs/simulate_shard/{entry}/{scatteritem}.log",
     benchmark:
-        "benchmarks/rules/simulate_shard/{model}/{scatteritem}.tsv"
+        "benchmarks/rules/simulate_shard/{entry}/{scatteritem}.tsv"
     # a user entry's simulator.threads / mem_mb / runtime_min win over the study's
     threads: user_shard_threads
     priority: DATA_PRIORITY
@@ -60,21 +60,21 @@ rule simulate_shard:
 
 rule merge_shards:
     input:
-        gather.simulate("results/{{model}}/shards/{scatteritem}.parquet"),
+        gather.simulate("results/{{entry}}/shards/{scatteritem}.parquet"),
     output:
-        simulations="results/{model}/simulations.parquet",
+        simulations="results/{entry}/simulations.parquet",
         status=report(
-            "results/{model}/status_counts.csv",
+            "results/{entry}/status_counts.csv",
             caption="../report/merge_shards.rst",
             category="Datasets",
-            subcategory="{model}",
+            subcategory="{entry}",
         ),
     log:
-        "logs/merge_shards/{model}.log",
+        "logs/merge_shards/{entry}.log",
     wildcard_constraints:
-        model=SAMPLED_ENTRIES,
+        entry=SAMPLED_ENTRIES,
     benchmark:
-        "benchmarks/rules/merge_shards/{model}.tsv"
+        "benchmarks/rules/merge_shards/{entry}.tsv"
     threads: 1
     priority: DATA_PRIORITY
     resources:
@@ -89,37 +89,37 @@ rule merge_shards:
 # The independent test set (test_design) is simulated by the same jobs, in shards of its own.
 use rule scatter_design as scatter_test_design with:
     input:
-        design="results/{model}/test_design/design.parquet",
+        design="results/{entry}/test_design/design.parquet",
     output:
-        scatter.simulate("results/{{model}}/test_design/shards/{scatteritem}.design.parquet"),
+        scatter.simulate("results/{{entry}}/test_design/shards/{scatteritem}.design.parquet"),
     log:
-        "logs/scatter_test_design/{model}.log",
+        "logs/scatter_test_design/{entry}.log",
     benchmark:
-        "benchmarks/rules/scatter_test_design/{model}.tsv"
+        "benchmarks/rules/scatter_test_design/{entry}.tsv"
 
 
 use rule simulate_shard as simulate_test_shard with:
     input:
-        design="results/{model}/test_design/shards/{scatteritem}.design.parquet",
+        design="results/{entry}/test_design/shards/{scatteritem}.design.parquet",
         space=space_file,
         simulator=user_shard_needs,
     output:
-        "results/{model}/test_design/shards/{scatteritem}.parquet",
+        "results/{entry}/test_design/shards/{scatteritem}.parquet",
     log:
-        "logs/simulate_test_shard/{model}/{scatteritem}.log",
+        "logs/simulate_test_shard/{entry}/{scatteritem}.log",
     benchmark:
-        "benchmarks/rules/simulate_test_shard/{model}/{scatteritem}.tsv"
+        "benchmarks/rules/simulate_test_shard/{entry}/{scatteritem}.tsv"
 
 
 use rule merge_shards as merge_test_shards with:
     input:
-        gather.simulate("results/{{model}}/test_design/shards/{scatteritem}.parquet"),
+        gather.simulate("results/{{entry}}/test_design/shards/{scatteritem}.parquet"),
     output:
-        simulations="results/{model}/test_design/simulations.parquet",
-        status="results/{model}/test_design/status_counts.csv",
+        simulations="results/{entry}/test_design/simulations.parquet",
+        status="results/{entry}/test_design/status_counts.csv",
     log:
-        "logs/merge_test_shards/{model}.log",
+        "logs/merge_test_shards/{entry}.log",
     wildcard_constraints:
-        model=ALL_ENTRIES,
+        entry=ALL_ENTRIES,
     benchmark:
-        "benchmarks/rules/merge_test_shards/{model}.tsv"
+        "benchmarks/rules/merge_test_shards/{entry}.tsv"

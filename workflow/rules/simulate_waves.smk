@@ -18,19 +18,19 @@ rule propose_wave:
         summaries=wave_inputs("wave.json"),
         # the independent test set measures each wave's emulator (where the entry has one)
         test_dataset=lambda wildcards: (
-            f"results/{wildcards.model}/test_design/dataset.parquet"
-            if has_test_design(wildcards.model) else []
+            f"results/{wildcards.entry}/test_design/dataset.parquet"
+            if has_test_design(wildcards.entry) else []
         ),
     output:
-        design="results/{model}/waves/{wave}/design.parquet",
-        summary="results/{model}/waves/{wave}/wave.json",
+        design="results/{entry}/waves/{wave}/design.parquet",
+        summary="results/{entry}/waves/{wave}/wave.json",
     params:
         settings=settings_of("filter_ranges"),
         wave=adaptive_params,
     log:
-        "logs/propose_wave/{model}/{wave}.log",
+        "logs/propose_wave/{entry}/{wave}.log",
     benchmark:
-        "benchmarks/rules/propose_wave/{model}/{wave}.tsv"
+        "benchmarks/rules/propose_wave/{entry}/{wave}.tsv"
     # one thread: the GP fits and the forest give the same wave bit for bit whatever --cores
     threads: 1
     priority: DATA_PRIORITY
@@ -45,83 +45,83 @@ rule propose_wave:
 
 use rule scatter_design as scatter_wave with:
     input:
-        design="results/{model}/waves/{wave}/design.parquet",
+        design="results/{entry}/waves/{wave}/design.parquet",
     output:
-        scatter.simulate("results/{{model}}/waves/{{wave}}/shards/{scatteritem}.design.parquet"),
+        scatter.simulate("results/{{entry}}/waves/{{wave}}/shards/{scatteritem}.design.parquet"),
     log:
-        "logs/scatter_wave/{model}/{wave}.log",
+        "logs/scatter_wave/{entry}/{wave}.log",
     benchmark:
-        "benchmarks/rules/scatter_wave/{model}/{wave}.tsv"
+        "benchmarks/rules/scatter_wave/{entry}/{wave}.tsv"
 
 
 use rule simulate_shard as simulate_wave_shard with:
     input:
-        design="results/{model}/waves/{wave}/shards/{scatteritem}.design.parquet",
+        design="results/{entry}/waves/{wave}/shards/{scatteritem}.design.parquet",
         space=space_file,
         simulator=user_shard_needs,
     output:
-        "results/{model}/waves/{wave}/shards/{scatteritem}.parquet",
+        "results/{entry}/waves/{wave}/shards/{scatteritem}.parquet",
     log:
-        "logs/simulate_wave_shard/{model}/{wave}/{scatteritem}.log",
+        "logs/simulate_wave_shard/{entry}/{wave}/{scatteritem}.log",
     benchmark:
-        "benchmarks/rules/simulate_wave_shard/{model}/{wave}/{scatteritem}.tsv"
+        "benchmarks/rules/simulate_wave_shard/{entry}/{wave}/{scatteritem}.tsv"
 
 
 use rule merge_shards as merge_wave_shards with:
     input:
-        gather.simulate("results/{{model}}/waves/{{wave}}/shards/{scatteritem}.parquet"),
+        gather.simulate("results/{{entry}}/waves/{{wave}}/shards/{scatteritem}.parquet"),
     output:
-        simulations="results/{model}/waves/{wave}/simulations.parquet",
-        status="results/{model}/waves/{wave}/status_counts.csv",
+        simulations="results/{entry}/waves/{wave}/simulations.parquet",
+        status="results/{entry}/waves/{wave}/status_counts.csv",
     log:
-        "logs/merge_wave_shards/{model}/{wave}.log",
+        "logs/merge_wave_shards/{entry}/{wave}.log",
     wildcard_constraints:
-        model=ALL_ENTRIES,
+        entry=ALL_ENTRIES,
     benchmark:
-        "benchmarks/rules/merge_wave_shards/{model}/{wave}.tsv"
+        "benchmarks/rules/merge_wave_shards/{entry}/{wave}.tsv"
 
 
 rule assemble_waves:
     input:
-        designs=lambda wildcards: [f"results/{wildcards.model}/waves/{k}/design.parquet"
-                                   for k in range(adaptive_waves(wildcards.model))],
-        simulations=lambda wildcards: [f"results/{wildcards.model}/waves/{k}/simulations.parquet"
-                                       for k in range(adaptive_waves(wildcards.model))],
-        summaries=lambda wildcards: [f"results/{wildcards.model}/waves/{k}/wave.json"
-                                     for k in range(adaptive_waves(wildcards.model))],
+        designs=lambda wildcards: [f"results/{wildcards.entry}/waves/{k}/design.parquet"
+                                   for k in range(adaptive_waves(wildcards.entry))],
+        simulations=lambda wildcards: [f"results/{wildcards.entry}/waves/{k}/simulations.parquet"
+                                       for k in range(adaptive_waves(wildcards.entry))],
+        summaries=lambda wildcards: [f"results/{wildcards.entry}/waves/{k}/wave.json"
+                                     for k in range(adaptive_waves(wildcards.entry))],
         space=space_file,
     output:
-        design="results/{model}/design.parquet",
-        metadata="results/{model}/design.json",
-        simulations="results/{model}/simulations.parquet",
+        design="results/{entry}/design.parquet",
+        metadata="results/{entry}/design.json",
+        simulations="results/{entry}/simulations.parquet",
         status=report(
-            "results/{model}/status_counts.csv",
+            "results/{entry}/status_counts.csv",
             caption="../report/merge_shards.rst",
             category="Datasets",
-            subcategory="{model}",
+            subcategory="{entry}",
         ),
         waves=report(
-            "results/{model}/design/waves.csv",
+            "results/{entry}/design/waves.csv",
             caption="../report/assemble_waves.rst",
             category="Datasets",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "adaptive waves"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "adaptive waves"},
         ),
         figure=report(
-            "results/{model}/design/waves.png",
+            "results/{entry}/design/waves.png",
             caption="../report/assemble_waves.rst",
             category="Datasets",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "adaptive waves"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "adaptive waves"},
         ),
     params:
         settings=settings_of("sampling_seed", "adaptive"),
     log:
-        "logs/assemble_waves/{model}.log",
+        "logs/assemble_waves/{entry}.log",
     benchmark:
-        "benchmarks/rules/assemble_waves/{model}.tsv"
+        "benchmarks/rules/assemble_waves/{entry}.tsv"
     wildcard_constraints:
-        model=ADAPTIVE_ENTRIES,
+        entry=ADAPTIVE_ENTRIES,
     threads: 1
     priority: DATA_PRIORITY
     resources:

@@ -3,23 +3,23 @@ register_targets(assessment_targets)  # workflow/rules/common.smk
 
 rule fit_surrogates:
     input:
-        train="results/{model}/split/train.parquet",
-        test="results/{model}/split/test.parquet",
-        design_test="results/{model}/split/design_test.parquet",
-        sizes="results/{model}/split/training_sizes.json",
+        train="results/{entry}/split/train.parquet",
+        test="results/{entry}/split/test.parquet",
+        design_test="results/{entry}/split/design_test.parquet",
+        sizes="results/{entry}/split/training_sizes.json",
         space=space_file,
     output:
-        surrogates=directory("results/{model}/surrogates/{method}"),
-        metrics="results/{model}/assessment/methods/{method}.csv",
-        design_metrics="results/{model}/assessment/methods/{method}.design_rows.csv",
-        timings="results/{model}/assessment/timings/{method}.csv",
+        surrogates=directory("results/{entry}/surrogates/{method}"),
+        metrics="results/{entry}/assessment/methods/{method}.csv",
+        design_metrics="results/{entry}/assessment/methods/{method}.design_rows.csv",
+        timings="results/{entry}/assessment/timings/{method}.csv",
     params:
         settings=settings_of(),
         sweep=surrogate_params,
     log:
-        "logs/fit_surrogates/{model}/{method}.log",
+        "logs/fit_surrogates/{entry}/{method}.log",
     benchmark:
-        "benchmarks/rules/fit_surrogates/{model}/{method}.tsv"
+        "benchmarks/rules/fit_surrogates/{entry}/{method}.tsv"
     threads: CONFIG["surrogates"]["threads"]
     priority: fit_priority
     resources:
@@ -35,55 +35,55 @@ rule assess_surrogates:
     input:
         metrics=method_metrics,
         design_metrics=lambda wildcards: [
-            f"results/{wildcards.model}/assessment/methods/{method}.design_rows.csv"
-            for method in SWEPT_METHODS[wildcards.model]
+            f"results/{wildcards.entry}/assessment/methods/{method}.design_rows.csv"
+            for method in SWEPT_METHODS[wildcards.entry]
         ],
         timings=lambda wildcards: [
-            f"results/{wildcards.model}/assessment/timings/{method}.csv"
-            for method in SWEPT_METHODS[wildcards.model]
+            f"results/{wildcards.entry}/assessment/timings/{method}.csv"
+            for method in SWEPT_METHODS[wildcards.entry]
         ],
-        test="results/{model}/split/test.parquet",
-        sizes="results/{model}/split/training_sizes.json",
+        test="results/{entry}/split/test.parquet",
+        sizes="results/{entry}/split/training_sizes.json",
         space=space_file,
         surrogates=lambda wildcards: [
-            f"results/{wildcards.model}/surrogates/{method}" for method in SWEPT_METHODS[wildcards.model]
+            f"results/{wildcards.entry}/surrogates/{method}" for method in SWEPT_METHODS[wildcards.entry]
         ],
     output:
         metrics=report(
-            "results/{model}/assessment/metrics.csv",
+            "results/{entry}/assessment/metrics.csv",
             caption="../report/assess_surrogates_metrics.rst",
             category="Metamodels",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "metrics (CSV)"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "metrics (CSV)"},
         ),
-        latex="results/{model}/assessment/metrics.tex",
-        design_metrics="results/{model}/assessment/metrics_design_rows.csv",
+        latex="results/{entry}/assessment/metrics.tex",
+        design_metrics="results/{entry}/assessment/metrics_design_rows.csv",
         test_sets=report(
-            "results/{model}/assessment/test_sets.csv",
+            "results/{entry}/assessment/test_sets.csv",
             caption="../report/assess_surrogates_test_sets.rst",
             category="Metamodels",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "independent vs held-out test set"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "independent vs held-out test set"},
         ),
-        timings="results/{model}/assessment/timings.csv",
-        worst="results/{model}/assessment/worst_samples.csv",
+        timings="results/{entry}/assessment/timings.csv",
+        worst="results/{entry}/assessment/worst_samples.csv",
         figures=[
             report(
-                f"results/{{model}}/figures/{figure}.png",
+                f"results/{{entry}}/figures/{figure}.png",
                 caption=f"../report/assess_surrogates_{figure}.rst",
                 category="Metamodels",
-                subcategory="{model}",
-                labels={"model": "{model}", "figure": figure},
+                subcategory="{entry}",
+                labels={"model": "{entry}", "figure": figure},
             )
             for figure in ("q2", "max_error")
         ],
-        pdfs=["results/{model}/figures/q2.pdf", "results/{model}/figures/max_error.pdf"],
+        pdfs=["results/{entry}/figures/q2.pdf", "results/{entry}/figures/max_error.pdf"],
     params:
         settings=settings_of(),
     log:
-        "logs/assess_surrogates/{model}.log",
+        "logs/assess_surrogates/{entry}.log",
     benchmark:
-        "benchmarks/rules/assess_surrogates/{model}.tsv"
+        "benchmarks/rules/assess_surrogates/{entry}.tsv"
     threads: 1
     resources:
         mem_mb=measured("assess_surrogates", "mem_mb"),
@@ -96,37 +96,37 @@ rule assess_surrogates:
 
 rule plot_signal_predictions:
     input:
-        metrics="results/{model}/assessment/metrics.csv",
-        test="results/{model}/split/test.parquet",
-        sizes="results/{model}/split/training_sizes.json",
+        metrics="results/{entry}/assessment/metrics.csv",
+        test="results/{entry}/split/test.parquet",
+        sizes="results/{entry}/split/training_sizes.json",
         space=space_file,
         surrogates=lambda wildcards: [
-            f"results/{wildcards.model}/surrogates/{method}" for method in SWEPT_METHODS[wildcards.model]
+            f"results/{wildcards.entry}/surrogates/{method}" for method in SWEPT_METHODS[wildcards.entry]
         ],
     output:
         examples=report(
-            "results/{model}/figures/rnn_examples.png",
+            "results/{entry}/figures/rnn_examples.png",
             caption="../report/plot_signal_predictions_examples.rst",
             category="Metamodels",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "rnn_examples"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "rnn_examples"},
         ),
-        examples_pdf="results/{model}/figures/rnn_examples.pdf",
+        examples_pdf="results/{entry}/figures/rnn_examples.pdf",
         error=report(
-            "results/{model}/figures/signal_error.png",
+            "results/{entry}/figures/signal_error.png",
             caption="../report/plot_signal_predictions_error.rst",
             category="Metamodels",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "signal_error"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "signal_error"},
         ),
-        error_pdf="results/{model}/figures/signal_error.pdf",
+        error_pdf="results/{entry}/figures/signal_error.pdf",
     params:
         settings=settings_of(),
-        methods=lambda wildcards: SWEPT_METHODS[wildcards.model],
+        methods=lambda wildcards: SWEPT_METHODS[wildcards.entry],
     log:
-        "logs/plot_signal_predictions/{model}.log",
+        "logs/plot_signal_predictions/{entry}.log",
     benchmark:
-        "benchmarks/rules/plot_signal_predictions/{model}.tsv"
+        "benchmarks/rules/plot_signal_predictions/{entry}.tsv"
     threads: 1
     resources:
         mem_mb=measured("plot_signal_predictions", "mem_mb"),

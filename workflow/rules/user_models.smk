@@ -8,11 +8,11 @@ rule build_simulator:
     input:
         user_build_needs,
     output:
-        user_marker("{model}", "build"),
+        user_marker("{entry}", "build"),
     params:
         block=user_rule_params,
     log:
-        "logs/build_simulator/{model}.log",
+        "logs/build_simulator/{entry}.log",
     threads: 1
     resources:
         mem_mb=grow(2000),
@@ -30,11 +30,11 @@ rule build_environment:
     input:
         user_environment_needs,
     output:
-        user_marker("{model}", "env"),
+        user_marker("{entry}", "env"),
     params:
         block=user_rule_params,
     log:
-        "logs/build_environment/{model}.log",
+        "logs/build_environment/{entry}.log",
     localrule: True
     threads: 1
     resources:

@@ -12,7 +12,7 @@ def user_simulator_block(entry):
 
 def user_marker(entry, folder):
     """The file that says the entry's ``folder`` (``"build"`` or ``"env"``) is made:
-    ``results/<entry>/simulator/<folder>/.built`` (``entry`` may be ``"{model}"``)."""
+    ``results/<entry>/simulator/<folder>/.built`` (``entry`` may be ``"{entry}"``)."""
     return str(user_paths(entry)[folder] / ".built")
 
 
@@ -20,39 +20,39 @@ def user_shard_needs(wildcards):
     """Input function: what a simulation shard of the job's entry needs first, the markers
     of its build and of its environment where its block has them (nothing for a built-in
     model)."""
-    block = user_simulator_block(wildcards.model)
+    block = user_simulator_block(wildcards.entry)
     needs = []
     if block.get("build"):
-        needs.append(user_marker(wildcards.model, "build"))
+        needs.append(user_marker(wildcards.entry, "build"))
     if block.get("environment"):
-        needs.append(user_marker(wildcards.model, "env"))
+        needs.append(user_marker(wildcards.entry, "env"))
     return needs
 
 
 def user_build_needs(wildcards):
     """Input function of the entry's build: its sources, its space file, and its
     environment (a build command may run ``{python}``)."""
-    block = user_simulator_block(wildcards.model)
+    block = user_simulator_block(wildcards.entry)
     needs = [*(block.get("build") or {}).get("sources", []), space_file(wildcards)]
     if block.get("environment"):
-        needs.append(user_marker(wildcards.model, "env"))
+        needs.append(user_marker(wildcards.entry, "env"))
     return needs
 
 
 def user_environment_needs(wildcards):
     """Input function of the entry's environment: its requirements file."""
-    return [(user_simulator_block(wildcards.model).get("environment") or {})["requirements"]]
+    return [(user_simulator_block(wildcards.entry).get("environment") or {})["requirements"]]
 
 
 def user_rule_params(wildcards):
     """Rule params of the build rules: the entry's key and its raw block."""
-    return {"entry": wildcards.model, "simulator": user_simulator_block(wildcards.model)}
+    return {"entry": wildcards.entry, "simulator": user_simulator_block(wildcards.entry)}
 
 
 def user_shard_threads(wildcards):
     """Threads of a simulation shard: the entry's ``simulator.threads``, else
     ``simulation.threads``."""
-    return (user_simulator_block(wildcards.model).get("threads")
+    return (user_simulator_block(wildcards.entry).get("threads")
             or CONFIG["simulation"]["threads"])
 
 
@@ -62,7 +62,7 @@ def user_shard_request(key, study_request):
     more), else ``study_request(wildcards, attempt)``."""
 
     def request(wildcards, attempt):
-        own = user_simulator_block(wildcards.model).get(key)
+        own = user_simulator_block(wildcards.entry).get(key)
         return own * attempt if own is not None else study_request(wildcards, attempt)
 
     return request

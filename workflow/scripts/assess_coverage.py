@@ -20,7 +20,7 @@ from metacirc.surrogates.threads import limit_threads
 FIGURE_LEVELS = (*tuple(np.round(np.arange(0.05, 1.0, 0.05), 2)), 0.99)
 
 limit_threads(snakemake.threads)
-entry = snakemake.wildcards.model
+entry = snakemake.wildcards.entry
 surrogates = {Path(f).name: load_largest(f, snakemake.threads) for f in snakemake.input.surrogates}
 train, test = read_table(snakemake.input.train), read_table(snakemake.input.test)
 levels = sorted({*LEVELS, *FIGURE_LEVELS})

@@ -19,7 +19,7 @@ from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.registry import METHODS
 
 log = log_to(snakemake.log[0])
-model_key = snakemake.wildcards.model
+model_key = snakemake.wildcards.entry
 space = build_model(settings_from_dict(snakemake.params.settings)).space
 metrics = combine_metrics([read_table(path) for path in snakemake.input.metrics])
 test = read_table(snakemake.input.test)

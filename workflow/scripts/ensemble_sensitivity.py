@@ -30,4 +30,4 @@ write_json(
      "blocks_total": blocks.get("blocks_total"), "blocks_dropped": blocks.get("blocks_dropped")},
     snakemake.output.summary,
 )
-plot_ensemble_sobol(result.table, snakemake.wildcards.model, snakemake.output.figure)
+plot_ensemble_sobol(result.table, snakemake.wildcards.entry, snakemake.output.figure)

@@ -14,7 +14,7 @@ from metacirc.study.seeds import derive_seed
 from metacirc.surrogates.threads import limit_threads
 
 limit_threads(snakemake.threads)
-model_key, method = snakemake.wildcards.model, snakemake.wildcards.method
+model_key, method = snakemake.wildcards.entry, snakemake.wildcards.method
 model = build_model(settings_from_dict(snakemake.params.settings))
 sweep = snakemake.params.sweep
 sizes = json.loads(open(snakemake.input.sizes).read())["training_sizes"]

@@ -23,7 +23,7 @@ found = entry_identifiability(
     params.identifiability, params.solver, params.seed,
 )  # fmt: skip
 out = snakemake.output
-log.info("identifiability of %s (%s):\n%s", snakemake.wildcards.model, surrogate.method_name,
+log.info("identifiability of %s (%s):\n%s", snakemake.wildcards.entry, surrogate.method_name,
          found.table.to_string())
 write_table(found.table, out.table)
 write_table(found.fisher, out.fisher)
@@ -40,5 +40,5 @@ write_json({"method": surrogate.method_name, "cases": len(found.fisher),
             "profile_cases": len(found.profile_cases), "seconds": found.seconds}, out.timing)
 plot_profiles(profiles.grid, profiles.delta(), names, surrogate.lower, surrogate.upper,
               out.figure, profiled=profiles.profiled,
-              title=f"{snakemake.wildcards.model}: profile likelihoods at "
+              title=f"{snakemake.wildcards.entry}: profile likelihoods at "
                     f"{len(found.profile_cases)} synthetic cases")

@@ -25,7 +25,7 @@ estimated = estimated_inputs(entry, model.space)
 test = read_table(snakemake.input.test)
 if options["test_cases"] > len(test):
     log.warning("inverse.test_cases is %d but the test set of %s has %d samples: solving %d",
-                options["test_cases"], snakemake.wildcards.model, len(test), len(test))
+                options["test_cases"], snakemake.wildcards.entry, len(test), len(test))
 check = inverse_check(
     model, surrogate, read_table(snakemake.input.train), test, options["test_cases"],
     solver_settings(options), options["seed"], estimated, entry.get("fixed", {}),

@@ -30,7 +30,7 @@ write_latex(result.table, snakemake.output.latex, float_format="%.3f", longtable
 write_table(agreement_table(result.table), snakemake.output.agreement)
 log.info("agreement with the reference indices:\n%s", agreement_table(result.table).to_string())
 write_json({**result.blocks, "seconds": result.seconds}, snakemake.output.blocks)
-plot_sobol_heatmaps(result.table, snakemake.wildcards.model, snakemake.output.heatmap)
+plot_sobol_heatmaps(result.table, snakemake.wildcards.entry, snakemake.output.heatmap)
 bar_output = options["bar_output"] or model.space.scalar_outputs[0].name
 plot_sobol_bars(result.table, bar_output, snakemake.output.bars)
 signal_table = result.signal_table if result.signal_table is not None else result.table.iloc[:0]
