@@ -17,7 +17,7 @@ import pytest
 import yaml
 from metacirc.study.checks import (
     check_applications,
-    inverse_problems,
+    inverse_section_problems,
     sensitivity_problems,
     uq_problems,
 )
@@ -179,7 +179,7 @@ def test_skipped_inverse_entries_are_warned_about(default_study):
     config["models"]["pah"]["enabled"] = False
     config["inverse"]["models"] = ["pah", "perfusion", "liver", "kidney"]
     config = validate_config(config)
-    problems, warnings = inverse_problems(config)
+    problems, warnings = inverse_section_problems(config)
     assert problems == []
     assert inverse_entries(config) == ["perfusion"]
     assert len(warnings) == 3, warnings
@@ -196,14 +196,14 @@ def test_an_oversized_test_cases_is_warned_about_with_the_test_set_size(default_
     config["models"]["pah"]["base_samples"] = 16  # (2 x 10 + 2) x 16 = 352 runs
     # the independent test set as large as the held-out rows: 0.2 x 352 = 70 runs
     config["test_design"] = {"runs": None}
-    problems, warnings = inverse_problems(study(config, inverse={"test_cases": 100}))
+    problems, warnings = inverse_section_problems(study(config, inverse={"test_cases": 100}))
     assert problems == []
     assert len(warnings) == 1, warnings
     assert "inverse.test_cases: 100" in warnings[0] and "study entry pah" in warnings[0]
     assert "at most 70 test samples (70 runs of its test_design" in warnings[0]
     # without one, the test set is the held-out design rows
     config["models"]["pah"]["test_design"] = False
-    problems, warnings = inverse_problems(study(config, inverse={"test_cases": 100}))
+    problems, warnings = inverse_section_problems(study(config, inverse={"test_cases": 100}))
     assert "at most 70 test samples (352 runs x split.test_fraction 0.2" in warnings[0]
 
 
@@ -229,7 +229,7 @@ def test_inverse_entry_settings_are_checked_naming_the_field(default_study):
                                     "heart_rat"],
                        "fixed": {"shunt_diameter": 7.6, "shunt_loss_coefficient": 9.0},
                        "shown": "rv_wall_volume"}}
-    problems, _ = inverse_problems(study(default_study, inverse={"entries": entries}))
+    problems, _ = inverse_section_problems(study(default_study, inverse={"entries": entries}))
     assert "'heart_rat' is not a sampled input" in only(problems,
                                                          "inverse.entries.pah.estimate[2]")
     assert "9 is outside the bounds [0.5, 3]" in only(
@@ -241,7 +241,7 @@ def test_inverse_entry_settings_are_checked_naming_the_field(default_study):
 
 def test_settings_of_an_entry_without_inverse_check_are_warned_about(default_study):
     config = study(default_study, inverse={"entries": {"liver": {"shown": "x"}}})
-    problems, warnings = inverse_problems(config)
+    problems, warnings = inverse_section_problems(config)
     assert problems == []
     assert len(warnings) == 1 and "inverse.entries.liver" in warnings[0]
     assert "ignored" in warnings[0]

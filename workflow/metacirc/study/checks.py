@@ -245,7 +245,7 @@ def _inverse_entry_problems(
     return problems
 
 
-def inverse_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
+def inverse_section_problems(config: dict[str, Any]) -> tuple[list[str], list[str]]:
     """Problems and warnings of the ``inverse`` section of a validated study (none when
     it is disabled).
 
@@ -320,7 +320,7 @@ def check_applications(config: dict[str, Any]) -> list[str]:
     field and what it allows (the style of :func:`metacirc.study.checks.check_models`).
     """
     sensitivity, sensitivity_warnings = sensitivity_problems(config)
-    inverse, inverse_warnings = inverse_problems(config)
+    inverse, inverse_warnings = inverse_section_problems(config)
     problems = (uq_problems(config) + sensitivity + inverse + posterior_problems(config)
                 + history_matching_problems(config))
     if problems:
