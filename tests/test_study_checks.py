@@ -17,6 +17,7 @@ import pytest
 import yaml
 from metacirc.study.checks import (
     check_applications,
+    check_study,
     inverse_section_problems,
     sensitivity_problems,
     uq_problems,
@@ -55,6 +56,23 @@ def test_the_default_study_passes_without_a_warning(default_study):
     assert inverse_entries(config) == ["pah", "perfusion"]
     assert uq_method(config, "pah_pre") == "nn" and uq_method(config, "pah") == "nn"
 
+
+
+def test_check_study_is_the_one_entry_point(default_study):
+    """check_study runs the entries' checks before the sections' and the shard count's:
+    a bad variant is raised naming its field, too many shards is a warning."""
+    config = validate_config(default_study)
+    assert check_study(config, config["simulation"]["shards"]) == []
+    warnings = check_study(config, 10**6)
+    assert warnings and all("--set-scatter simulate=1000000" in w for w in warnings)
+    bad = study(default_study, models={**default_study["models"],
+                                       "pah": {**default_study["models"]["pah"],
+                                               "variant": "during"}})
+    with pytest.raises(ConfigError, match=r"config field models\.pah\.variant: model 'pah' "
+                                          r"has no variant 'during'"):
+        check_study(bad, 10**6)
+    with pytest.raises(ConfigError, match=r"simulation shards would simulate nothing"):
+        check_study(config, 0)
 
 # ---------------------------------------------------------------------------- uq (item 4)
 

@@ -26,6 +26,10 @@ from typing import Any
 
 import yaml
 
+from metacirc.io import atomic_path
+from metacirc.study.schema import study_schema
+from metacirc.surrogates.registry import METHODS, setting_docs
+
 #: The repository root (this file is workflow/metacirc/config_docs.py).
 REPO = Path(__file__).resolve().parents[2]
 MODELS_DIR = REPO / "config" / "models"
@@ -316,8 +320,6 @@ def _models_section(models_dir: Path) -> list[str]:
 def _methods_section() -> list[str]:
     """One table per metamodel method: its settings, what each allows, its default
     (metacirc.surrogates.registry, where every setting's type and range are declared)."""
-    from metacirc.surrogates.registry import METHODS, setting_docs
-
     lines = [
         "## Metamodel settings (`surrogates.settings.<method>`)",
         "",
@@ -363,15 +365,11 @@ def render_config_readme(schema: dict[str, Any], models_dir: Path) -> str:
 def render_repository_readme() -> str:
     """The README for this repository's schema (its model lists filled in from the
     catalog, :func:`metacirc.study.schema.study_schema`) and ``config/models``."""
-    from metacirc.study.schema import study_schema
-
     return render_config_readme(study_schema(), MODELS_DIR)
 
 
 def write_atomically(text: str, target: Path) -> None:
     """Write ``text`` to ``target`` through a temporary file in its folder and a rename."""
-    from metacirc.io import atomic_path
-
     with atomic_path(target) as tmp:
         tmp.write_text(text)
 
