@@ -44,9 +44,9 @@ REGISTERED_TARGETS = []
 
 
 def register_targets(targets):
-    """Register a rule file's final targets: a list of paths, or a function of no
-    arguments returning one (called once every rule file is read). Each rule file
-    registers its own, so that adding a stage needs no edit here or in the Snakefile."""
+    """Register the final targets of one file of rules: a list of paths, or a function of
+    no arguments returning one (called once every file is read). Each file registers its
+    own, so that adding a stage needs no edit here or in the Snakefile."""
     REGISTERED_TARGETS.append(targets)
 
 
