@@ -160,8 +160,8 @@ def test_requests_grow_with_the_attempt(benchmarks: Path, tmp_path: Path):
     path = tmp_path / "table.yaml"
     path.write_text(render_table(build_table(benchmarks)))
     table = ResourceTable.load(path)
-    nn = Wildcards(fromdict={"model": "pah", "method": "nn"})
-    shard = Wildcards(fromdict={"model": "liver", "scatteritem": "2-of-2"})
+    nn = Wildcards(fromdict={"entry": "pah", "method": "nn"})
+    shard = Wildcards(fromdict={"entry": "liver", "scatteritem": "2-of-2"})
     memory = growing(table, "fit_surrogates", "mem_mb")
     runtime = growing(table, "simulate_shard", "runtime")
     assert [memory(nn, attempt) for attempt in (1, 2, 3)] == [3500, 7000, 10500]
@@ -237,11 +237,11 @@ def test_dry_run_shows_the_table_requests_and_a_study_override(tmp_path: Path):
     (workdir / "config" / "config.yaml").write_text(yaml.safe_dump(study))
     table = ResourceTable.load(TABLE)
     jobs = _dry_run_resources(workdir)
-    shard = jobs[("simulate_shard", "model=perfusion, scatteritem=1-of-2")]
+    shard = jobs[("simulate_shard", "entry=perfusion, scatteritem=1-of-2")]
     assert shard == {"mem_mb": 8000, "runtime": table.request("simulate_shard").runtime_min}
     for rule in ("sample_design", "filter_physiological", "split_dataset"):
         request = table.request(rule, "perfusion")
-        assert jobs[(rule, "model=perfusion")] == {
+        assert jobs[(rule, "entry=perfusion")] == {
             "mem_mb": request.mem_mb,
             "runtime": request.runtime_min,
         }, rule

@@ -92,7 +92,7 @@ def test_yaml_syntax_error_in_the_study_config_is_a_few_lines_not_a_traceback(re
     result = _snakemake(["-n", "--configfile", "extra.yaml"], workdir)
     assert result.returncode != 0 and "Traceback" not in result.stdout + result.stderr
     check = subprocess.run(
-        [sys.executable, "-m", "metacirc.study.entries", "extra.yaml", "config/config.yaml"],
+        [sys.executable, "-m", "metacirc.study", "extra.yaml", "config/config.yaml"],
         cwd=workdir, capture_output=True, text=True, timeout=60,
     )
     assert check.returncode == 1
