@@ -57,10 +57,12 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from metacirc.adaptive import pool_flags
-from metacirc.config import build_model, derive_seed, model_settings, validate_config
 from metacirc.design_efficiency import EfficiencySettings, design_efficiency, plot_efficiency
 from metacirc.sampling import point_set_design, saltelli_design
 from metacirc.simulation import simulate_design
+from metacirc.study.entries import build_model, model_settings
+from metacirc.study.schema import validate_config
+from metacirc.study.seeds import derive_seed
 from metacirc.surrogates.threads import limit_threads
 from record import RESULTS_DIR, record
 

@@ -15,7 +15,7 @@ thread:
 Recorded per entry and size: the CPU seconds of each fit (``time.process_time``), their
 ratio, the optimiser's evaluations, the fitted log-marginal likelihoods, the largest
 difference of the fitted log-hyperparameters, and on the test set the lowest Q² and the
-worst p99 relative error of each (:func:`metacirc.assessment.metrics.metrics_table`) and
+worst p99 relative error of each (:func:`metacirc.analysis.metrics.metrics_table`) and
 the largest relative difference of the two predictions. ``old_matches_study`` says whether
 the ``old`` fit predicts the study's saved ``test_predictions.parquet`` bit for bit (the
 old path is then the code the study ran).
@@ -52,10 +52,12 @@ import yaml
 from sklearn.gaussian_process import GaussianProcessRegressor
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from metacirc.assessment.metrics import metrics_table
-from metacirc.assessment.sweep import sweep_targets
-from metacirc.config import derive_seed, model_settings, model_space, validate_config
+from metacirc.analysis.metrics import metrics_table
 from metacirc.io import read_table
+from metacirc.stages.fit_surrogates import sweep_targets
+from metacirc.study.entries import model_settings, model_space
+from metacirc.study.schema import validate_config
+from metacirc.study.seeds import derive_seed
 from metacirc.surrogates.gp import GaussianProcessSurrogate
 from metacirc.surrogates.registry import method_settings
 from metacirc.surrogates.threads import limit_threads
@@ -189,7 +191,7 @@ def bench_sobol(study: Path, config: dict[str, Any], entries: list[str],
                 revision: str) -> dict[str, Any]:
     """Old against new 0D and ensemble Sobol' estimators on the study's files."""
     from metacirc.analysis import sobol as new
-    from metacirc.applications.saved import load_largest
+    from metacirc.surrogates.saved import load_largest
 
     with tempfile.TemporaryDirectory() as folder:
         old = _old_sobol(revision, Path(folder))

@@ -9,13 +9,13 @@ import pytest
 import tensorflow as tf
 from metacirc.analysis.identifiability import severity_band, severity_identifiability
 from metacirc.analysis.inverse import solve_inverse
-from metacirc.applications.posterior import (
+from metacirc.stages.clinical_inverse import (
     clinical_inverse,
     measured_inputs,
     measurement_prior_sigma,
     with_measured_inputs,
 )
-from metacirc.config import ConfigError, validate_config
+from metacirc.study.schema import ConfigError, validate_config
 from metacirc.surrogates.base import InputBound
 from metacirc.surrogates.registry import build_surrogate
 

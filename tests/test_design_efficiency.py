@@ -12,7 +12,6 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from metacirc.config import ConfigError, validate_config
 from metacirc.design_efficiency import (
     PER_SEED_COLUMNS,
     SCHEMES,
@@ -23,7 +22,8 @@ from metacirc.design_efficiency import (
 )
 from metacirc.parameters import parse_parameter_space
 from metacirc.sampling import saltelli_design
-from metacirc.study_checks import check_applications, design_efficiency_problems
+from metacirc.study.checks import check_applications, design_efficiency_problems
+from metacirc.study.schema import ConfigError, validate_config
 from workflow_copy import copy_workflow
 
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))

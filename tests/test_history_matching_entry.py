@@ -21,16 +21,13 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from metacirc.applications.history_matching import (
-    NOT_WAVE_KEYS,
-    match_entry,
-    matching_target,
-)
-from metacirc.config import ConfigError, validate_config
 from metacirc.models.user.model import UserModel
 from metacirc.models.user.spec import parse_simulator
 from metacirc.parameters import load_parameter_space
-from metacirc.study_checks import check_applications, history_matching_problems
+from metacirc.stages.history_matching import match_entry
+from metacirc.study.checks import check_applications, history_matching_problems
+from metacirc.study.entries import NOT_WAVE_KEYS, matching_target
+from metacirc.study.schema import ConfigError, validate_config
 from workflow_copy import copy_workflow
 
 REPO = Path(__file__).resolve().parents[1]

@@ -15,16 +15,15 @@ from pathlib import Path
 
 import pytest
 import yaml
-from metacirc.config import ConfigError, validate_config
-from metacirc.study_checks import (
+from metacirc.study.checks import (
     check_applications,
-    estimated_inputs,
-    inverse_entries,
-    inverse_problems,
+    check_study,
+    inverse_section_problems,
     sensitivity_problems,
-    uq_method,
     uq_problems,
 )
+from metacirc.study.roles import estimated_inputs, inverse_entries, uq_method
+from metacirc.study.schema import ConfigError, validate_config
 from workflow_copy import copy_workflow
 
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
@@ -57,6 +56,23 @@ def test_the_default_study_passes_without_a_warning(default_study):
     assert inverse_entries(config) == ["pah", "perfusion"]
     assert uq_method(config, "pah_pre") == "nn" and uq_method(config, "pah") == "nn"
 
+
+
+def test_check_study_is_the_one_entry_point(default_study):
+    """check_study runs the entries' checks before the sections' and the shard count's:
+    a bad variant is raised naming its field, too many shards is a warning."""
+    config = validate_config(default_study)
+    assert check_study(config, config["simulation"]["shards"]) == []
+    warnings = check_study(config, 10**6)
+    assert warnings and all("--set-scatter simulate=1000000" in w for w in warnings)
+    bad = study(default_study, models={**default_study["models"],
+                                       "pah": {**default_study["models"]["pah"],
+                                               "variant": "during"}})
+    with pytest.raises(ConfigError, match=r"config field models\.pah\.variant: model 'pah' "
+                                          r"has no variant 'during'"):
+        check_study(bad, 10**6)
+    with pytest.raises(ConfigError, match=r"simulation shards would simulate nothing"):
+        check_study(config, 0)
 
 # ---------------------------------------------------------------------------- uq (item 4)
 
@@ -181,7 +197,7 @@ def test_skipped_inverse_entries_are_warned_about(default_study):
     config["models"]["pah"]["enabled"] = False
     config["inverse"]["models"] = ["pah", "perfusion", "liver", "kidney"]
     config = validate_config(config)
-    problems, warnings = inverse_problems(config)
+    problems, warnings = inverse_section_problems(config)
     assert problems == []
     assert inverse_entries(config) == ["perfusion"]
     assert len(warnings) == 3, warnings
@@ -198,14 +214,14 @@ def test_an_oversized_test_cases_is_warned_about_with_the_test_set_size(default_
     config["models"]["pah"]["base_samples"] = 16  # (2 x 10 + 2) x 16 = 352 runs
     # the independent test set as large as the held-out rows: 0.2 x 352 = 70 runs
     config["test_design"] = {"runs": None}
-    problems, warnings = inverse_problems(study(config, inverse={"test_cases": 100}))
+    problems, warnings = inverse_section_problems(study(config, inverse={"test_cases": 100}))
     assert problems == []
     assert len(warnings) == 1, warnings
     assert "inverse.test_cases: 100" in warnings[0] and "study entry pah" in warnings[0]
     assert "at most 70 test samples (70 runs of its test_design" in warnings[0]
     # without one, the test set is the held-out design rows
     config["models"]["pah"]["test_design"] = False
-    problems, warnings = inverse_problems(study(config, inverse={"test_cases": 100}))
+    problems, warnings = inverse_section_problems(study(config, inverse={"test_cases": 100}))
     assert "at most 70 test samples (352 runs x split.test_fraction 0.2" in warnings[0]
 
 
@@ -231,7 +247,7 @@ def test_inverse_entry_settings_are_checked_naming_the_field(default_study):
                                     "heart_rat"],
                        "fixed": {"shunt_diameter": 7.6, "shunt_loss_coefficient": 9.0},
                        "shown": "rv_wall_volume"}}
-    problems, _ = inverse_problems(study(default_study, inverse={"entries": entries}))
+    problems, _ = inverse_section_problems(study(default_study, inverse={"entries": entries}))
     assert "'heart_rat' is not a sampled input" in only(problems,
                                                          "inverse.entries.pah.estimate[2]")
     assert "9 is outside the bounds [0.5, 3]" in only(
@@ -243,7 +259,7 @@ def test_inverse_entry_settings_are_checked_naming_the_field(default_study):
 
 def test_settings_of_an_entry_without_inverse_check_are_warned_about(default_study):
     config = study(default_study, inverse={"entries": {"liver": {"shown": "x"}}})
-    problems, warnings = inverse_problems(config)
+    problems, warnings = inverse_section_problems(config)
     assert problems == []
     assert len(warnings) == 1 and "inverse.entries.liver" in warnings[0]
     assert "ignored" in warnings[0]
@@ -267,10 +283,10 @@ def test_the_checks_import_neither_tensorflow_nor_numba(repo):
     """What check_applications loads beyond validate_config (which may load the models)."""
     code = (
         "import sys, yaml\n"
-        "from metacirc.config import validate_config\n"
+        "from metacirc.study.schema import validate_config\n"
         "config = validate_config(yaml.safe_load(open('config/config.yaml')))\n"
         "before = set(sys.modules)\n"
-        "from metacirc.study_checks import check_applications\n"
+        "from metacirc.study.checks import check_applications\n"
         "check_applications(config)\n"
         "heavy = [m for m in set(sys.modules) - before\n"
         "         if m.split('.')[0] in ('tensorflow', 'numba', 'keras')]\n"
@@ -299,9 +315,9 @@ def test_a_bad_uq_value_stops_snakemake_before_any_job(repo, tmp_path, default_s
 def test_held_inputs_stay_at_their_values_and_only_estimated_ones_are_scored():
     """Issue 14: an entry's inverse check estimates its ``estimate`` inputs only; the others
     hold each test sample's own value, or their ``fixed`` value."""
-    from metacirc.applications.inverse import inverse_check
     from metacirc.models import load_model
     from metacirc.sampling import saltelli_design
+    from metacirc.stages.inverse_problems import inverse_check
     from metacirc.surrogates.registry import build_surrogate
 
     model = load_model("liver")

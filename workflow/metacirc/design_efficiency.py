@@ -15,7 +15,7 @@ trains on those) of ``n`` 0D runs of three schemes, and scored on one independen
   ``n`` runs in wave order.
 
 Every scheme spends ``n`` 0D runs: failed and unphysiological ones count. Metrics on the
-test set (:func:`~metacirc.assessment.metrics.metrics_table`): the lowest Q² over the
+test set (:func:`~metacirc.analysis.metrics.metrics_table`): the lowest Q² over the
 scalar outputs that vary, and the worst 99th-percentile relative error over the outputs
 that neither cross zero nor stay constant; per (scheme, n) the median and min/max over the
 replicates (:func:`summarise`).
@@ -41,10 +41,10 @@ import numpy as np
 import pandas as pd
 
 from metacirc.adaptive import AdaptiveSettings, assemble_waves, pool_flags, propose_wave
-from metacirc.config import derive_seed
 from metacirc.io import atomic_path
 from metacirc.parameters import ParameterSpace
 from metacirc.sampling import point_set_design
+from metacirc.study.seeds import derive_seed
 
 #: The schemes compared, in the order of the table and the figure.
 SCHEMES = ("saltelli", "sobol", "adaptive")
@@ -61,7 +61,7 @@ Simulate = Callable[[pd.DataFrame], pd.DataFrame]
 def efficiency_entries(config: dict[str, Any]) -> list[str]:
     """The study entries the ``efficiency`` section compares (none while it is off): its
     ``models``, or, where that is empty, every enabled entry with an independent test set."""
-    from metacirc.config import enabled_models, test_design_of
+    from metacirc.study.entries import enabled_models, test_design_of
 
     section = config.get("efficiency") or {}
     if not section.get("enabled"):
@@ -206,7 +206,7 @@ def score_runs(space: ParameterSpace, runs: pd.DataFrame, test: pd.DataFrame, tr
     """The metamodel ``method`` (its settings and ``overrides``) trained on the pool rows of
     ``runs`` and scored on ``test`` (rows of the pool): runs, pool rows, the lowest Q² and
     worst p99 relative error with their outputs, the fit's seconds, per-output values."""
-    from metacirc.assessment.metrics import metrics_table
+    from metacirc.analysis.metrics import metrics_table
     from metacirc.surrogates.registry import build_surrogate
 
     inputs = [p.name for p in space.sampled_inputs]

@@ -5,41 +5,55 @@ import functools
 from pathlib import Path
 from types import SimpleNamespace
 
+from metacirc.adaptive import AdaptiveSettings
 from metacirc.cluster_resources import ResourceTable, growing
-from metacirc.models.user.spec import simulator_warnings
-from metacirc.surrogates.registry import role_method
-from metacirc import study_checks
-from metacirc.study_checks import check_applications, uq_method
-from metacirc.config import (
-    ConfigError,
-    check_models,
-    check_shards,
-    check_study_runs_something,
-    check_surrogates,
-    derive_seed,
+from metacirc.parameters import load_parameter_space
+from metacirc.study import roles
+from metacirc.study.checks import check_study
+from metacirc.study.entries import (
     enabled_models,
+    model_of,
     model_settings,
     space_file_of,
     surrogate_methods,
-    user_entries,
-    validate_config,
 )
+from metacirc.study.roles import estimated_inputs
+from metacirc.study.schema import validate_config
+from metacirc.study.seeds import derive_seed
 
-# The schema was checked by `validate` in the Snakefile; this fills nested defaults too,
-# and checks variants, option keys and filter ranges against the parameter-space files.
+# The schema was checked by `validate` in the Snakefile; this fills nested defaults too.
 CONFIG = validate_config(config)
-check_models(CONFIG)
-check_surrogates(CONFIG)
-check_study_runs_something(CONFIG)
-for warning in check_applications(CONFIG):  # sensitivity, inverse, uq (raises on a problem)
+
+
+scattergather:
+    simulate=CONFIG["simulation"]["shards"],
+
+
+# Every check the schema cannot make (metacirc.study.checks.check_study): variants, option
+# keys and filter ranges against the parameter-space files, the methods' settings, the
+# application sections, and the shard count in force (`--set-scatter simulate=K` replaces
+# simulation.shards); raises on a problem, returns the warnings.
+for warning in check_study(CONFIG, len(scatter.simulate("{scatteritem}"))):
     logger.warning(warning)
-for _entry in user_entries(CONFIG):  # a command without {inputs}/{outputs}: allowed, but say so
-    for warning in simulator_warnings(CONFIG["models"][_entry]["simulator"],
-                                      f"models.{_entry}.simulator"):
-        logger.warning(warning)
 MODELS = enabled_models(CONFIG)
 SWEPT_METHODS = {model: surrogate_methods(CONFIG, model) for model in MODELS}
 CONDA_ENV = "../../envs/metacirc.yaml"
+
+#: What each rule file asks `rule all` for, in include order (register_targets).
+REGISTERED_TARGETS = []
+
+
+def register_targets(targets):
+    """Register the final targets of one file of rules: a list of paths, or a function of
+    no arguments returning one (called once every file is read). Each file registers its
+    own, so that adding a stage needs no edit here or in the Snakefile."""
+    REGISTERED_TARGETS.append(targets)
+
+
+def all_targets():
+    """Every registered final target (the inputs of `rule all`)."""
+    return [t for targets in REGISTERED_TARGETS
+            for t in (targets() if callable(targets) else targets)]
 
 
 def grow(base):
@@ -67,23 +81,13 @@ def measured(rule, resource, study_field=None):
 MODEL_FIELDS = ("name", "variant", "space_file", "options", "simulator")
 
 
-scattergather:
-    simulate=CONFIG["simulation"]["shards"],
-
-
-# The shard count in force (`--set-scatter simulate=K` replaces simulation.shards): none is
-# an error, more than an entry's runs a warning.
-for warning in check_shards(CONFIG, len(scatter.simulate("{scatteritem}"))):
-    logger.warning(warning)
-
-
 def _any_of(names):
     """A wildcard pattern matching exactly ``names`` (none: a pattern that matches nothing)."""
     return "|".join(sorted(names)) or "(?!)"
 
 
 ALL_ENTRIES = _any_of(set(CONFIG["models"]) | {CONFIG["morris"]["model"]})
-#: Entries whose design is adaptive (workflow/rules/adaptive.smk assembles their design and
+#: Entries whose design is adaptive (workflow/rules/simulate_waves.smk assembles their design and
 #: simulations from waves) and the others (sample_design and merge_shards make them).
 ADAPTIVE_ENTRIES = _any_of(m for m in MODELS if model_settings(CONFIG, m).is_adaptive)
 SAMPLED_ENTRIES = _any_of(
@@ -94,14 +98,12 @@ SAMPLED_ENTRIES = _any_of(
 
 def adaptive_waves(model):
     """Number of waves of an adaptive entry's design (wave 0 included)."""
-    from metacirc.adaptive import AdaptiveSettings
-
     return AdaptiveSettings.from_config(model_settings(CONFIG, model).adaptive).waves
 
 
 wildcard_constraints:
     wave=r"\d+",
-    model=ALL_ENTRIES,
+    entry=ALL_ENTRIES,
     # every method swept somewhere: an entry's own `methods` may name one the global list lacks
     method="|".join(sorted({m for swept in SWEPT_METHODS.values() for m in swept})) or "no_method",
     scatteritem=r"\d+-of-\d+",
@@ -109,7 +111,7 @@ wildcard_constraints:
 
 def space_file(wildcards):
     """The parameter-space file of the model of a job (an input, so edits rerun it)."""
-    return space_file_of(CONFIG, wildcards.model)
+    return space_file_of(CONFIG, wildcards.entry)
 
 
 def settings_of(*fields):
@@ -120,7 +122,7 @@ def settings_of(*fields):
     """
 
     def params(wildcards):
-        settings = dataclasses.asdict(model_settings(CONFIG, wildcards.model))
+        settings = dataclasses.asdict(model_settings(CONFIG, wildcards.entry))
         settings["space_file"] = space_file(wildcards)
         keep = set(MODEL_FIELDS) | set(fields)
         # a built-in model's simulator (None) is left out: its params stay as they were
@@ -135,7 +137,7 @@ def morris_settings(wildcards):
     morris = CONFIG["morris"]
     seed = morris["seed"]
     if seed is None:
-        seed = derive_seed(CONFIG["seed"], "morris", wildcards.model, wildcards.variant)
+        seed = derive_seed(CONFIG["seed"], "morris", wildcards.entry, wildcards.variant)
     return {"trajectories": morris["trajectories"], "levels": morris["levels"], "seed": seed}
 
 
@@ -146,20 +148,24 @@ def has_test_design(model):
 
 def independent_test_set(wildcards):
     """Input of the split: the entry's filtered independent test set, or nothing."""
-    if not has_test_design(wildcards.model):
+    if not has_test_design(wildcards.entry):
         return []
-    return f"results/{wildcards.model}/test_design/dataset.parquet"
+    return f"results/{wildcards.entry}/test_design/dataset.parquet"
 
 
-def dataset_targets(model):
-    targets = [
-        f"results/{model}/dataset.parquet",
-        f"results/{model}/filter/removed.csv",
-        f"results/{model}/filter/removed.png",
-        f"results/{model}/split/split.parquet",
-    ]
-    if has_test_design(model):
-        targets += [f"results/{model}/test_design/filter/removed.{ext}" for ext in ("csv", "png")]
+def dataset_targets():
+    """Final targets of the data stages (filter, split; workflow/rules/dataset.smk)."""
+    targets = []
+    for model in MODELS:
+        targets += [
+            f"results/{model}/dataset.parquet",
+            f"results/{model}/filter/removed.csv",
+            f"results/{model}/filter/removed.png",
+            f"results/{model}/split/split.parquet",
+        ]
+        if has_test_design(model):
+            targets += [f"results/{model}/test_design/filter/removed.{ext}"
+                        for ext in ("csv", "png")]
     return targets
 
 
@@ -185,55 +191,42 @@ def surrogate_params(wildcards):
 def method_metrics(wildcards):
     """The metrics table of every method swept on the model of the job."""
     return [
-        f"results/{wildcards.model}/assessment/methods/{method}.csv"
-        for method in SWEPT_METHODS[wildcards.model]
+        f"results/{wildcards.entry}/assessment/methods/{method}.csv"
+        for method in SWEPT_METHODS[wildcards.entry]
     ]
 
 
-def assessment_targets(model):
-    if not SWEPT_METHODS[model]:
-        return []
-    figures = ["q2", "max_error"] + (["rnn_examples", "signal_error"] if signal_method(model) else [])
-    return [f"results/{model}/assessment/metrics.{ext}" for ext in ("csv", "tex")] + [
-        f"results/{model}/figures/{figure}.{ext}" for figure in figures for ext in ("png", "pdf")
-    ]
+def assessment_targets():
+    """Final targets of the metamodels' assessment (workflow/rules/surrogates.smk)."""
+    targets = []
+    for model in MODELS:
+        if not SWEPT_METHODS[model]:
+            continue
+        figures = ["q2", "max_error"] + (["rnn_examples", "signal_error"]
+                                         if signal_method(model) else [])
+        targets += [f"results/{model}/assessment/metrics.{ext}" for ext in ("csv", "tex")]
+        targets += [f"results/{model}/figures/{figure}.{ext}" for figure in figures
+                    for ext in ("png", "pdf")]
+    return targets
 
 
-UQ = CONFIG["uq"]  # checked by check_applications above
-
-
-def role_of(model, role):
-    """The entry's swept method that serves ``role`` (metacirc.surrogates.registry.ROLES),
-    or None."""
-    return role_method(role, SWEPT_METHODS.get(model, []))
+UQ = CONFIG["uq"]  # checked by check_study above
 
 
 def signal_method(model):
-    """The signal metamodel of a model: its first swept method that predicts the signal
-    and is differentiable (lstm before nn_signal in the default order), else any method
-    that predicts the signal (the registry's role ``signal``)."""
-    return role_of(model, "signal")
+    """The signal metamodel of an entry (metacirc.study.roles.signal_method), or None."""
+    return roles.signal_method(SWEPT_METHODS.get(model, []))
 
 
 def sensitivity_surrogates(wildcards):
-    """The metamodels of the Sobol' study: the first swept differentiable scalar metamodel
-    (a network, cheap on a large Saltelli design), every scalar one with analytic indices
-    (PCE), and the signal metamodel."""
-    from metacirc.surrogates.registry import methods_serving
-
-    swept = SWEPT_METHODS.get(wildcards.model, [])
-    sampled = methods_serving(swept, targets="scalars", differentiable=True, analytic_sobol=False)
-    methods = sampled[:1] + methods_serving(swept, targets="scalars", analytic_sobol=True)
-    if signal_method(wildcards.model):
-        methods.append(signal_method(wildcards.model))
-    return [f"results/{wildcards.model}/surrogates/{m}" for m in methods]
+    """The metamodels of the Sobol' study (metacirc.study.roles.sensitivity_methods)."""
+    methods = roles.sensitivity_methods(SWEPT_METHODS.get(wildcards.entry, []))
+    return [f"results/{wildcards.entry}/surrogates/{m}" for m in methods]
 
 
 @functools.cache
 def model_has_signal(model):
     """Whether the entry's model has a signal output (its parameter-space file, read once)."""
-    from metacirc.parameters import load_parameter_space
-
     return any(o.size > 1 for o in load_parameter_space(space_file_of(CONFIG, model)).outputs)
 
 
@@ -243,8 +236,8 @@ def sensitivity_params(wildcards):
         "nn_base_samples": sensitivity["nn_base_samples"],
         "bootstrap_resamples": sensitivity["bootstrap_resamples"],
         "conf_level": sensitivity["conf_level"],
-        "bar_output": sensitivity["bar_outputs"].get(wildcards.model),
-        "seed": derive_seed(CONFIG["seed"], "sensitivity", wildcards.model),
+        "bar_output": sensitivity["bar_outputs"].get(wildcards.entry),
+        "seed": derive_seed(CONFIG["seed"], "sensitivity", wildcards.entry),
     }
 
 
@@ -252,25 +245,25 @@ def sensitivity_params(wildcards):
 def inverse_method(model):
     """The metamodel of the inverse check: the first swept differentiable method that
     predicts the model's signal (a model with an output of size > 1) or its scalars
-    (metacirc.study_checks.inverse_method, once per entry)."""
-    return study_checks.inverse_method(CONFIG, model)
+    (metacirc.study.roles.inverse_method, once per entry)."""
+    return roles.inverse_method(CONFIG, model)
 
 
 def uq_surrogate(role):
     """Input function: the metamodel folder the UQ loads for ``uq.<role>`` (nn where swept)."""
-    return lambda wildcards: f"results/{UQ[role]}/surrogates/{uq_method(CONFIG, UQ[role])}"
+    return lambda wildcards: f"results/{UQ[role]}/surrogates/{roles.uq_method(CONFIG, UQ[role])}"
 
 
 def inverse_options(wildcards):
     """Rule params: the inverse section (less other entries' settings), the entry's own
     estimate/fixed/shown settings and the job's seed."""
     inverse = {k: v for k, v in CONFIG["inverse"].items() if k != "entries"}
-    return {**inverse, "entry": CONFIG["inverse"]["entries"].get(wildcards.model, {}),
-            "seed": derive_seed(CONFIG["seed"], "inverse", wildcards.model)}
+    return {**inverse, "entry": CONFIG["inverse"]["entries"].get(wildcards.entry, {}),
+            "seed": derive_seed(CONFIG["seed"], "inverse", wildcards.entry)}
 
 
 def inverse_surrogate(wildcards):
-    return f"results/{wildcards.model}/surrogates/{inverse_method(wildcards.model)}"
+    return f"results/{wildcards.entry}/surrogates/{inverse_method(wildcards.entry)}"
 
 
 #: Captions, by absolute path: a report() built in a helper function resolves a relative
@@ -285,23 +278,23 @@ def uq_outputs():
         "estimates": f"{folder}/estimates.csv",
         "moments": f"{folder}/running_moments.csv",
         "predictions": f"{folder}/predictions.parquet",
-        "summary": report(f"{folder}/summary.csv", caption=f"{CAPTIONS}/uq_summary.rst",
+        "summary": report(f"{folder}/summary.csv", caption=f"{CAPTIONS}/patient_uq_summary.rst",
                           category="Patient UQ", subcategory=UQ["post_model"],
                           labels={"model": UQ["post_model"], "table": "summary"}),
         "summary_tex": f"{folder}/summary.tex",
-        "comparison": report(f"{folder}/comparison.csv", caption=f"{CAPTIONS}/uq_comparison.rst",
+        "comparison": report(f"{folder}/comparison.csv", caption=f"{CAPTIONS}/patient_uq_comparison.rst",
                              category="Patient UQ", subcategory=UQ["post_model"],
                              labels={"model": UQ["post_model"], "table": "patient change"}),
-        "reference": report(f"{folder}/reference_0d.csv", caption=f"{CAPTIONS}/uq_reference.rst",
+        "reference": report(f"{folder}/reference_0d.csv", caption=f"{CAPTIONS}/patient_uq_reference.rst",
                             category="Patient UQ", subcategory=UQ["post_model"],
                             labels={"model": UQ["post_model"], "table": "0D reference"}),
         "distance": f"{folder}/reference_distance.csv",
         "timing": f"{folder}/timing.json",
-        "inputs_figure": report(f"{folder}/UQ_inputs.png", caption=f"{CAPTIONS}/uq_inputs.rst",
+        "inputs_figure": report(f"{folder}/UQ_inputs.png", caption=f"{CAPTIONS}/patient_uq_inputs.rst",
                                 category="Patient UQ", subcategory=UQ["post_model"],
                                 labels={"model": UQ["post_model"], "figure": "UQ_inputs"}),
         "predictions_figure": report(f"{folder}/UQ_predictions.png",
-                                     caption=f"{CAPTIONS}/uq_predictions.rst",
+                                     caption=f"{CAPTIONS}/patient_uq_predictions.rst",
                                      category="Patient UQ", subcategory=UQ["post_model"],
                                      labels={"model": UQ["post_model"], "figure": "UQ_predictions"}),
         "pdfs": [f"{folder}/UQ_inputs.pdf", f"{folder}/UQ_predictions.pdf"],
@@ -310,8 +303,8 @@ def uq_outputs():
 
 @functools.cache
 def inverse_entries():
-    """The entries whose inverse check runs (metacirc.study_checks.inverse_entries)."""
-    return study_checks.inverse_entries(CONFIG)
+    """The entries whose inverse check runs (metacirc.study.roles.inverse_entries)."""
+    return roles.inverse_entries(CONFIG)
 
 
 #: scheduling priorities (Snakemake runs the ready job of highest priority first; it does
@@ -329,21 +322,17 @@ def fit_priority(wildcards):
     UQ's and the posterior's) start before the others, so that those chains run beside the
     remaining fits instead of alone at the end of the study (on 2 cores that tail was
     4-5 minutes); every other sweep 0."""
-    wanted = {inverse_surrogate(SimpleNamespace(model=m)) for m in inverse_entries()}
+    wanted = {inverse_surrogate(SimpleNamespace(entry=m)) for m in inverse_entries()}
     if UQ["enabled"]:
         wanted |= {uq_surrogate(role)(wildcards) for role in ("pre_model", "post_model")}
         if POSTERIOR["enabled"]:
             wanted.add(posterior_emulator(wildcards))
-    path = f"results/{wildcards.model}/surrogates/{wildcards.method}"
+    path = f"results/{wildcards.entry}/surrogates/{wildcards.method}"
     return APPLICATION_PRIORITY if path in wanted else 0
 
 
 def cost_entries(wildcards=None):
     """What the cost tables read for each study entry (paths relative to the work dir)."""
-    from metacirc.config import model_of
-    from metacirc.parameters import load_parameter_space
-    from metacirc.study_checks import estimated_inputs
-
     entries = {}
     for model in MODELS:
         space = load_parameter_space(space_file_of(CONFIG, model))
@@ -376,7 +365,8 @@ def cost_inputs(wildcards):
     return inputs
 
 
-def application_targets():
+def sensitivity_targets():
+    """Final targets of the Sobol' study (workflow/rules/sensitivity_analysis.smk)."""
     targets = []
     if CONFIG["sensitivity"]["enabled"]:
         for model in MODELS:
@@ -384,21 +374,19 @@ def application_targets():
                 targets += [f"results/{model}/sensitivity/sobol.csv"]
                 if model_has_signal(model):
                     targets += [f"results/{model}/sensitivity/signal_indices.png"]
-    if CONFIG["inverse"]["enabled"]:
-        targets += [f"results/{model}/inverse/errors.csv" for model in inverse_entries()]
-    if UQ["enabled"]:
-        targets += [t for value in uq_outputs().values() for t in
-                    (value if isinstance(value, list) else [value])]
     return targets
 
 
-def all_targets():
-    targets = [t for model in MODELS for t in dataset_targets(model)]
-    targets += [t for model in MODELS for t in assessment_targets(model)]
-    targets += ["results/costs/cost.csv", "results/costs/cost_models.csv"]
-    targets += ["results/study/config.yaml", "results/study/software.csv"]
-    targets += uncertainty_targets()  # workflow/rules/uncertainty.smk
-    targets += posterior_targets()  # workflow/rules/posterior.smk
-    targets += history_matching_targets()  # workflow/rules/history_matching.smk
-    targets += design_efficiency_targets()  # workflow/rules/design_efficiency.smk
-    return targets + application_targets() + morris_targets()
+def inverse_targets():
+    """Final targets of the inverse checks (workflow/rules/inverse_problems.smk)."""
+    if not CONFIG["inverse"]["enabled"]:
+        return []
+    return [f"results/{model}/inverse/errors.csv" for model in inverse_entries()]
+
+
+def patient_uq_targets():
+    """Final targets of the patient's two-step UQ (workflow/rules/patient_uq.smk)."""
+    if not UQ["enabled"]:
+        return []
+    return [t for value in uq_outputs().values()
+            for t in (value if isinstance(value, list) else [value])]

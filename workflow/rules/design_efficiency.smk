@@ -7,7 +7,7 @@
 # advance). An entry whose own design is Saltelli lends its simulated rows.
 
 
-include: "design_efficiency_common.smk"
+register_targets(design_efficiency_targets)  # design_efficiency_common.smk
 
 
 rule design_efficiency:
@@ -15,27 +15,27 @@ rule design_efficiency:
         unpack(efficiency_inputs),
     output:
         table=report(
-            "results/{model}/design/efficiency.csv",
+            "results/{entry}/design/efficiency.csv",
             caption="../report/design_efficiency.rst",
             category="Datasets",
-            subcategory="{model}",
-            labels={"model": "{model}", "table": "runs against accuracy"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "table": "runs against accuracy"},
         ),
-        per_seed="results/{model}/design/efficiency_seeds.csv",
+        per_seed="results/{entry}/design/efficiency_seeds.csv",
         figure=report(
-            "results/{model}/design/efficiency.png",
+            "results/{entry}/design/efficiency.png",
             caption="../report/design_efficiency.rst",
             category="Datasets",
-            subcategory="{model}",
-            labels={"model": "{model}", "figure": "runs against accuracy"},
+            subcategory="{entry}",
+            labels={"model": "{entry}", "figure": "runs against accuracy"},
         ),
     params:
         settings=settings_of("filter_ranges", "base_samples", "second_order", "sampling_seed"),
         efficiency=efficiency_params,
     log:
-        "logs/design_efficiency/{model}.log",
+        "logs/design_efficiency/{entry}.log",
     benchmark:
-        "benchmarks/rules/design_efficiency/{model}.tsv"
+        "benchmarks/rules/design_efficiency/{entry}.tsv"
     # the NN fits and the adaptive proposals run on one thread (the same numbers whatever
     # --cores); the 0D runs on efficiency.threads
     threads: CONFIG["efficiency"]["threads"]

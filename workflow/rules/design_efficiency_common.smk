@@ -8,12 +8,12 @@ def efficiency_inputs(wildcards):
     """The entry's filtered independent test set, its space file, a user model's build and
     environment, and its own simulations where its design is the Saltelli one."""
     inputs = {
-        "test_dataset": f"results/{wildcards.model}/test_design/dataset.parquet",
+        "test_dataset": f"results/{wildcards.entry}/test_design/dataset.parquet",
         "space": space_file(wildcards),
         "simulator": user_shard_needs(wildcards),
     }
-    if model_settings(CONFIG, wildcards.model).is_saltelli:
-        inputs["saltelli_runs"] = f"results/{wildcards.model}/simulations.parquet"
+    if model_settings(CONFIG, wildcards.entry).is_saltelli:
+        inputs["saltelli_runs"] = f"results/{wildcards.entry}/simulations.parquet"
     return inputs
 
 
@@ -24,12 +24,12 @@ def efficiency_params(wildcards):
     return {
         "settings": {k: v for k, v in section.items() if k not in ("enabled", "models", "threads")},
         "seed": CONFIG["seed"],
-        "labels": ["design_efficiency", wildcards.model],
+        "labels": ["design_efficiency", wildcards.entry],
         "train_on": CONFIG["filter"]["train_on"],
         "overrides": CONFIG["surrogates"]["settings"].get("nn", {}),
     }
 
 
 def design_efficiency_targets():
-    return [f"results/{model}/design/efficiency.{ext}"
+    return [f"results/{entry}/design/efficiency.{ext}"
             for model in efficiency_entries(CONFIG) for ext in ("csv", "png")]

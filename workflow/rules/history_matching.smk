@@ -1,11 +1,15 @@
-# History matching (workflow/metacirc/applications/history_matching.py): waves of 0D runs of
+# History matching (workflow/metacirc/stages/history_matching.py): waves of 0D runs of
 # the section's target entry inside the space its measurements have not ruled out yet, the
 # posterior on the last wave's emulator and its predictive on the 0D model. For the PAH
 # patient (the default target) the predictive is the shunt's, then set beside the
 # full-design posterior's; for another entry, a user model's included, it is the matched
 # outputs' (results/<entry>/history_matching/).
 
-include: "history_matching_common.smk"
+
+register_targets(history_matching_targets)  # history_matching_common.smk
+
+localrules:
+    compare_history_matching,
 
 
 rule history_matching:
@@ -72,7 +76,7 @@ rule compare_history_matching:
             if POSTERIOR["enabled"] else []
         ),
     output:
-        comparison=hm_report("comparison.csv", "history_matching_comparison.rst",
+        comparison=hm_report("comparison.csv", "compare_history_matching.rst",
                              {"table": "beside the full-design posterior"}),
     params:
         design_runs=lambda wildcards: design_runs_of(UQ["pre_model"]),

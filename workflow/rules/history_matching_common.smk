@@ -1,9 +1,9 @@
 # Helpers of the history-matching rules (history_matching.smk), kept apart from the
-# rules as --lint asks. The section's target (metacirc.applications.history_matching.
-# matching_target): the PAH patient of the uq section by default, or the study entry
+# rules as --lint asks. The section's target (metacirc.study.entries.matching_target): the PAH patient of the uq section by default, or the study entry
 # `history_matching.entry` with its own measurements.
 
-from metacirc.applications.history_matching import matching_target
+from metacirc.study.entries import matching_target
+from metacirc.study.schema import user_entries
 
 HISTORY_MATCHING = CONFIG["history_matching"]  # checked by check_applications
 HM_TARGET = matching_target(CONFIG)
@@ -28,7 +28,7 @@ def hm_inputs(wildcards):
     """The target entry's parameter-space file, its build and environment markers (a user
     model's), and for the patient the post-intervention entry's space file."""
     needs = {"pre_space": space_file_of(CONFIG, HM_TARGET.entry),
-             "simulator": user_shard_needs(SimpleNamespace(model=HM_TARGET.entry))}
+             "simulator": user_shard_needs(SimpleNamespace(entry=HM_TARGET.entry))}
     if HM_TARGET.patient:
         needs["post_space"] = space_file_of(CONFIG, UQ["post_model"])
     return needs
@@ -39,14 +39,12 @@ def hm_threads(wildcards):
     whatever --cores); a user model's simulator.threads (else simulation.threads), on which
     its samples run side by side."""
     if HM_TARGET.entry in user_entries(CONFIG):
-        return user_shard_threads(SimpleNamespace(model=HM_TARGET.entry))
+        return user_shard_threads(SimpleNamespace(entry=HM_TARGET.entry))
     return 1
 
 
 def design_runs_of(model):
     """0D runs of an entry's design (an adaptive one's budget)."""
-    from metacirc.parameters import load_parameter_space
-
     space = load_parameter_space(space_file_of(CONFIG, model))
     return model_settings(CONFIG, model).runs(len(space.sampled_inputs))
 

@@ -9,18 +9,18 @@ log = log_to(snakemake.log[0])  # first: libraries log to it from their import o
 from pathlib import Path
 
 import numpy as np
-from metacirc.applications.saved import load_largest
-from metacirc.assessment.coverage import LEVELS, assess_coverage, coverage_summary
 from metacirc.io import read_table, write_table
-from metacirc.plots.uncertainty import plot_reliability
+from metacirc.plots.emulator_uncertainty import plot_reliability
+from metacirc.stages.assess_coverage import LEVELS, assess_coverage, coverage_summary
 from metacirc.surrogates.registry import METHODS
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.threads import limit_threads
 
 #: the reliability figure's levels (the table keeps the issue's 50/90/95 %)
 FIGURE_LEVELS = (*tuple(np.round(np.arange(0.05, 1.0, 0.05), 2)), 0.99)
 
 limit_threads(snakemake.threads)
-entry = snakemake.wildcards.model
+entry = snakemake.wildcards.entry
 surrogates = {Path(f).name: load_largest(f, snakemake.threads) for f in snakemake.input.surrogates}
 train, test = read_table(snakemake.input.train), read_table(snakemake.input.test)
 levels = sorted({*LEVELS, *FIGURE_LEVELS})

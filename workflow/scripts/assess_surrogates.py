@@ -4,7 +4,10 @@ the Q² and error figures (a method capped below every size shown as such)."""
 import json
 from pathlib import Path
 
-from metacirc.assessment.tables import (
+from metacirc.io import read_table, write_table
+from metacirc.plots.metamodels import plot_metric_curves
+from metacirc.rule_logging import log_to
+from metacirc.stages.assess_surrogates import (
     cap_notes,
     caption_with_caps,
     combine_metrics,
@@ -12,14 +15,11 @@ from metacirc.assessment.tables import (
     worst_samples,
     write_metrics_latex,
 )
-from metacirc.config import build_model, settings_from_dict
-from metacirc.io import read_table, write_table
-from metacirc.plots.metamodels import plot_metric_curves
-from metacirc.rule_logging import log_to
+from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.registry import METHODS
 
 log = log_to(snakemake.log[0])
-model_key = snakemake.wildcards.model
+model_key = snakemake.wildcards.entry
 space = build_model(settings_from_dict(snakemake.params.settings)).space
 metrics = combine_metrics([read_table(path) for path in snakemake.input.metrics])
 test = read_table(snakemake.input.test)

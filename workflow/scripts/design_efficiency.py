@@ -5,12 +5,12 @@ from metacirc.rule_logging import log_to
 log = log_to(snakemake.log[0])  # first: libraries log to it from their import on
 
 import numba
-from metacirc.config import build_model, settings_from_dict, simulation_batch_size
 from metacirc.design_efficiency import EfficiencySettings, design_efficiency, plot_efficiency
 from metacirc.io import read_table, write_table
 from metacirc.sampling import saltelli_design
 from metacirc.simulation import simulate_design
 from metacirc.splitting import independent_test_rows
+from metacirc.study.entries import build_model, settings_from_dict, simulation_batch_size
 from metacirc.surrogates.tensorflow_setup import configure_tensorflow
 from metacirc.surrogates.threads import limit_threads
 
@@ -18,7 +18,7 @@ from metacirc.surrogates.threads import limit_threads
 limit_threads(1)
 configure_tensorflow(1)
 numba.set_num_threads(min(snakemake.threads, numba.config.NUMBA_NUM_THREADS))
-entry = snakemake.wildcards.model
+entry = snakemake.wildcards.entry
 params = snakemake.params.efficiency
 settings = settings_from_dict(snakemake.params.settings)
 model = build_model(settings, snakemake.threads)

@@ -6,12 +6,12 @@ log = log_to(snakemake.log[0])  # first: libraries log to it from their import o
 
 from pathlib import Path
 
-from metacirc.applications.saved import load_largest
-from metacirc.applications.sensitivity import agreement_table, sensitivity_study
-from metacirc.config import build_model, settings_from_dict
 from metacirc.io import read_table, write_json, write_latex, write_table
 from metacirc.plots.sensitivity import plot_sobol_bars, plot_sobol_heatmaps
+from metacirc.stages.sensitivity_analysis import agreement_table, sensitivity_study
+from metacirc.study.entries import build_model, settings_from_dict
 from metacirc.surrogates.registry import METHODS
+from metacirc.surrogates.saved import load_largest
 from metacirc.surrogates.threads import limit_threads
 
 limit_threads(snakemake.threads)
@@ -30,7 +30,7 @@ write_latex(result.table, snakemake.output.latex, float_format="%.3f", longtable
 write_table(agreement_table(result.table), snakemake.output.agreement)
 log.info("agreement with the reference indices:\n%s", agreement_table(result.table).to_string())
 write_json({**result.blocks, "seconds": result.seconds}, snakemake.output.blocks)
-plot_sobol_heatmaps(result.table, snakemake.wildcards.model, snakemake.output.heatmap)
+plot_sobol_heatmaps(result.table, snakemake.wildcards.entry, snakemake.output.heatmap)
 bar_output = options["bar_output"] or model.space.scalar_outputs[0].name
 plot_sobol_bars(result.table, bar_output, snakemake.output.bars)
 signal_table = result.signal_table if result.signal_table is not None else result.table.iloc[:0]

@@ -20,7 +20,7 @@ of the shunt's outcomes on the 0D model.
   (``uq.intervention``) on the post-intervention 0D model and without it on the
   pre-intervention one; the outcomes by :func:`~metacirc.analysis.posterior.
   outcome_samples` (Qp:Qs, LV and RV output change in %) and their median and 5–95 %
-  by :func:`~metacirc.analysis.posterior.outcome_comparison`.
+  by :func:`~metacirc.analysis.shunt.outcome_comparison`.
 * :func:`output_predictive`: for an entry without an intervention, the posterior
   predictive of the matched outputs themselves on the entry's 0D model, beside the
   measurements.
@@ -42,10 +42,9 @@ from metacirc.analysis.posterior import (
     PosteriorResult,
     diagnostics_table,
     log_posterior_function,
-    outcome_comparison,
-    outcome_samples,
     sample_posterior,
 )
+from metacirc.analysis.shunt import outcome_comparison, outcome_samples
 
 #: Posterior settings used where the ``posterior`` section leaves them out (the schema's
 #: defaults of that section).
@@ -92,7 +91,7 @@ def entry_problem(target: dict[str, Any], space: Any, scale: float = 1.0
     ``target``: ``measurements`` (output -> ``value`` in the output's unit and
     ``relative_error``, the half-width of its uniform error relative to ``|value|``) and
     ``fixed_inputs`` (sampled input -> value in its unit), as resolved from the
-    ``history_matching`` section (:func:`metacirc.applications.history_matching.
+    ``history_matching`` section (:func:`metacirc.stages.history_matching.
     matching_target`); the other sampled inputs of ``space`` are estimated within their
     bounds. Errors name ``history_matching.measurements`` / ``.fixed_inputs``.
     """
@@ -179,7 +178,7 @@ class ShuntPredictive:
     the outcomes ``qp_qs_ratio``, ``lv_output_change_percent``,
     ``rv_output_change_percent`` and ``ok``, both 0D runs successful), ``summary`` (median,
     5 % and 95 % quantiles, mean and sd of each outcome over the successful draws:
-    :func:`~metacirc.analysis.posterior.outcome_comparison`'s columns), ``pre`` and ``post``
+    :func:`~metacirc.analysis.shunt.outcome_comparison`'s columns), ``pre`` and ``post``
     (the 0D runs without and with the shunt, row for row), ``seconds``."""
 
     samples: pd.DataFrame
