@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -19,6 +22,7 @@ from metacirc.adaptive import (
 from metacirc.parameters import parse_parameter_space
 from metacirc.study.entries import model_settings
 from metacirc.study.schema import ConfigError, validate_config
+from workflow_copy import copy_workflow
 
 
 def _space(ranged: bool = False):
@@ -189,3 +193,26 @@ def test_the_waves_assemble_into_one_design_numbered_on():
     assert list(waves.columns) == WAVE_COLUMNS and list(waves["wave"]) == [0, 1]
     with pytest.raises(ValueError, match="wave 1: 9 simulated runs for a design of 10"):
         assemble_waves([wave0, wave1], [runs0, _simulate(wave1).iloc[:9]], [row0, row1])
+
+
+def test_wave_0_starts_before_the_test_set_and_later_waves_wait_for_it(repo, tmp_path,
+                                                                        default_config):
+    """Wave 0 is a space-filling design with no emulator, so its job does not wait for the
+    independent test set's simulations; every later wave measures its emulator on them."""
+    config = copy.deepcopy(default_config)
+    config["models"] = {"pah": {"design": {"scheme": "adaptive", "initial": 16, "batch": 8,
+                                           "budget": 32}, "test_design": {"runs": 64}}}
+    for section in ("uq", "morris", "sensitivity", "inverse"):
+        config[section]["enabled"] = False
+    workdir = copy_workflow(repo, tmp_path)
+    (workdir / "config" / "config.yaml").write_text(yaml.safe_dump(config))
+    snakemake = str(Path(sys.executable).with_name("snakemake"))
+    plans = {}
+    for wave in (0, 1):
+        planned = subprocess.run([snakemake, "-n", f"results/pah/waves/{wave}/design.parquet"],
+                                 cwd=workdir, capture_output=True, text=True, timeout=300)
+        assert planned.returncode == 0, planned.stdout[-3000:] + planned.stderr[-3000:]
+        plans[wave] = planned.stdout
+    assert "rule propose_wave" in plans[0]
+    assert "test_design/dataset.parquet" not in plans[0]
+    assert "results/pah/test_design/dataset.parquet" in plans[1]

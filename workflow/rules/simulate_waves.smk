@@ -16,10 +16,12 @@ rule propose_wave:
         space=space_file,
         simulations=wave_inputs("simulations.parquet"),
         summaries=wave_inputs("wave.json"),
-        # the independent test set measures each wave's emulator (where the entry has one)
+        # the independent test set measures each later wave's emulator (where the entry has
+        # one); wave 0 is a space-filling design with no emulator, so it starts before the
+        # test set is simulated
         test_dataset=lambda wildcards: (
             f"results/{wildcards.entry}/test_design/dataset.parquet"
-            if has_test_design(wildcards.entry) else []
+            if has_test_design(wildcards.entry) and int(wildcards.wave) > 0 else []
         ),
     output:
         design="results/{entry}/waves/{wave}/design.parquet",
