@@ -15,6 +15,8 @@ from metacirc.cluster_resources import (
     COMMAND,
     FIXTURE,
     FLOOR,
+    MEASURED_REFERENCE_PROBLEMS,
+    REFERENCE_SECONDS,
     UNMEASURED,
     Request,
     ResourceTable,
@@ -22,6 +24,7 @@ from metacirc.cluster_resources import (
     build_table,
     growing,
     main,
+    reference_extra_minutes,
     render_table,
 )
 from snakemake.iocontainers import Wildcards
@@ -257,3 +260,15 @@ def test_a_copy_of_a_rule_asks_for_what_that_rule_asks_for_until_measured():
         assert copy not in table.rules
         assert table.request(copy, "perfusion") == table.request(original, "perfusion")
     assert table.request("no_such_rule") == table.unmeasured
+
+
+def test_the_patient_uq_asks_for_the_time_of_reference_problems_past_the_measured_ones():
+    """The table's request holds the default study's 64 0D reference problems; every
+    further one adds its time, so that ``reference_problems: all`` is not killed on SLURM."""
+    assert reference_extra_minutes(64, 2048) == 0
+    assert reference_extra_minutes(10, 2048) == 0
+    assert reference_extra_minutes("all", 64) == 0
+    extra = 2048 - MEASURED_REFERENCE_PROBLEMS
+    assert reference_extra_minutes("all", 2048) == -(-extra * REFERENCE_SECONDS // 60)
+    assert reference_extra_minutes("all", 2048) > 50  # about an hour more, not 10 minutes
+    assert reference_extra_minutes(5000, 2048) == reference_extra_minutes("all", 2048)

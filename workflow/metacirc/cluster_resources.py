@@ -280,6 +280,24 @@ class ResourceTable:
         return self.jobs[rule].get(key, self.rules[rule])
 
 
+#: Wall seconds per 0D reference problem of the patient UQ (``uq.reference_problems``) asked
+#: for beyond the default study's :data:`MEASURED_REFERENCE_PROBLEMS`, which the table's
+#: measurement covers: 0.88 s measured per problem (``benchmarks/bench_uq_reference.py``),
+#: twice that as a margin.
+REFERENCE_SECONDS = 1.8
+#: The reference problems of the default study, whose time the table's request holds.
+MEASURED_REFERENCE_PROBLEMS = 64
+
+
+def reference_extra_minutes(reference_problems: int | str, samples: int) -> int:
+    """Minutes a ``patient_uq`` job needs on top of its measured request for the 0D
+    reference problems past the default study's 64 (``reference_problems``: a number, or
+    ``"all"`` for every one of the ``samples`` problems); 0 up to 64."""
+    count = samples if reference_problems == "all" else min(int(reference_problems), samples)
+    extra = max(0, count - MEASURED_REFERENCE_PROBLEMS)
+    return math.ceil(extra * REFERENCE_SECONDS / 60)
+
+
 def growing(
     table: ResourceTable, rule: str, resource: str, study_value: int | None = None
 ) -> Callable[[Mapping[str, str], int], int]:

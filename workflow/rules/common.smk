@@ -6,7 +6,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 from metacirc.adaptive import AdaptiveSettings
-from metacirc.cluster_resources import ResourceTable, growing
+from metacirc.cluster_resources import ResourceTable, growing, reference_extra_minutes
 from metacirc.parameters import load_parameter_space
 from metacirc.study import roles
 from metacirc.study.checks import check_study

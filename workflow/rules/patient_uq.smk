@@ -29,7 +29,12 @@ rule patient_uq:
     priority: APPLICATION_PRIORITY
     resources:
         mem_mb=measured("patient_uq", "mem_mb"),
-        runtime=measured("patient_uq", "runtime"),
+        # the measured request covers the default study's 64 0D reference problems; more
+        # (reference_problems: all solves every sample's) ask for their time on top
+        runtime=lambda wildcards, attempt: (
+            measured("patient_uq", "runtime")(wildcards, attempt)
+            + reference_extra_minutes(UQ["reference_problems"], UQ["samples"]) * attempt
+        ),
     conda:
         CONDA_ENV
     script:
