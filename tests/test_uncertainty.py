@@ -154,7 +154,10 @@ def test_stacked_members_are_the_nn_members_fitted_alone(ensemble):
 def test_a_member_out_of_patience_stops_alone_and_keeps_its_best_weights():
     """A member whose validation loss stops falling (all weights zero: only the output bias
     learns) stops after ``patience`` epochs with its best weights while the other trains
-    on; each ends exactly as when trained in a stack of its own."""
+    on; each ends as when trained in a stack of its own: the same epochs, the same best
+    epoch, the same weights up to the last float32 bits (which on some CPUs depend on the
+    stack's size: on AMD EPYC about 1e-7, so the stacks are fixed by the number of members,
+    see test_the_stacks_are_fixed_by_the_number_of_members_not_by_threads)."""
     pytest.importorskip("tensorflow")
     from metacirc.surrogates.nn import dense_network
     from metacirc.surrogates.stacked import train_stacked_networks
@@ -190,9 +193,23 @@ def test_a_member_out_of_patience_stops_alone_and_keeps_its_best_weights():
     for k in (0, 1):
         (single,) = networks([k])
         (report,) = train_stacked_networks([single], x, y, settings, [seeds[k]])
-        assert report == reports[k]
+        assert (report.epochs, report.best_epoch) == (reports[k].epochs, reports[k].best_epoch)
+        assert report.best_validation_loss == pytest.approx(reports[k].best_validation_loss,
+                                                            rel=1e-5)
         for a, b in zip(single.get_weights(), pair[k].get_weights(), strict=True):
-            np.testing.assert_array_equal(a, b)
+            np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_the_stacks_are_fixed_by_the_number_of_members_not_by_threads():
+    from metacirc.surrogates.ensemble import STACK_SIZE, member_stacks
+
+    assert [list(s) for s in member_stacks(5)] == [[0, 1, 2, 3, 4]]  # the default: one stack
+    assert [list(s) for s in member_stacks(7)] == [[0, 1, 2, 3], [4, 5, 6]]
+    for members in range(1, 23):
+        stacks = member_stacks(members)
+        assert np.array_equal(np.concatenate(stacks), np.arange(members))
+        assert max(len(s) for s in stacks) <= STACK_SIZE
+        assert len(stacks) == -(-members // STACK_SIZE)
 
 
 def test_the_compiled_predictor_gives_the_ensemble_mean_and_calibrated_std(ensemble):
@@ -256,7 +273,7 @@ def toy_table(n, seed):
     y = np.sin(x[:, 0]) + 7.0 * np.sin(x[:, 1]) ** 2
     return pd.DataFrame(x, columns=["x1", "x2", "x3"]), pd.DataFrame({"y": y, "y_pos": y + 20})
 x, y = toy_table(300, seed=8)
-settings = {"members": 3, "epochs": 30, "patience": 30, "max_steps": 150, "batch_size": 64}
+settings = {"members": 7, "epochs": 30, "patience": 30, "max_steps": 150, "batch_size": 64}
 e = build_surrogate("nn_ensemble", BOUNDS, ["y", "y_pos"], settings, seed=4,
                     threads=int(sys.argv[1])).fit(x, y)
 x_test, _ = toy_table(50, seed=9)
@@ -267,8 +284,9 @@ print(json.dumps([e.predict(x_test).to_numpy().tolist(),
 
 @pytest.mark.slow
 def test_ensemble_fit_does_not_depend_on_threads():
-    """Three members as one stack (1 thread) or as stacks of two and one in two worker
-    processes (2 threads): the same bits."""
+    """Seven members as stacks of four and three (STACK_SIZE 5), one after the other in
+    this process (1 thread) or side by side in two worker processes (2 threads): the same
+    bits."""
     pytest.importorskip("tensorflow")
     outputs = [
         subprocess.run([sys.executable, "-c", DETERMINISM, str(threads)], cwd=REPO,

@@ -15,12 +15,15 @@ The members are trained together as one stacked network
 batched matrix products, each member with its own initial weights, validation split,
 batch order, Adam state and early stopping, as if fitted alone (its test predictions lie
 within about 1e-6 of the ``nn`` fit of its seed); then each member's weights go into an
-ordinary ``nn`` network. With ``threads = 1`` all members are one stack in this process;
-with more they are split into up to ``threads`` groups, each one stack on one TensorFlow
-thread in a worker process of its own: the step is bound by its arithmetic, which side-by-
-side processes share out better than TensorFlow's threads within a step of these small
-matrices. A member's numbers do not depend on the group it is trained in, so the fit does
-not depend on ``threads``.
+ordinary ``nn`` network. The members are split into stacks of at most :data:`STACK_SIZE`
+consecutive members by their number alone, never by ``threads``: on some CPUs a member's
+last bits depend on the size of the stack it is trained in (oneDNN picks its kernels by the
+shape; on AMD EPYC a member of a stack of two ends about 1e-7 away from the same member
+trained alone), so a grouping by ``threads`` would make the fit depend on ``--cores``.
+With ``threads = 1`` the stacks run one after the other in this process; with more, side
+by side, each on one TensorFlow thread in a worker process of its own (the step is bound by
+its arithmetic, which side-by-side processes share out better than TensorFlow's threads
+within a step of these small matrices). Either way the fit does not depend on ``threads``.
 
 Saved state: ``members/<k>/`` (each a saved ``nn`` surrogate, with its own fit time) and
 ``calibration.npz``; the spec's ``info`` holds no time, so identical fits save identical files.
@@ -48,6 +51,10 @@ from metacirc.surrogates.base import BatchedPredictor, Surrogate, SurrogateInput
 from metacirc.surrogates.calibration import SpreadCalibration
 
 MEMBER_METHOD = "nn"
+#: The most members trained as one stack; an ensemble of more is split into
+#: ceil(members / STACK_SIZE) stacks of consecutive members (:func:`member_stacks`). The
+#: default ensemble (5 members) is one stack.
+STACK_SIZE = 5
 MEMBERS_FOLDER = "members"
 CALIBRATION_FILE = "calibration.npz"
 #: settings of the ensemble itself; every other setting is the members' (method nn)
@@ -69,6 +76,14 @@ def calibration_rows(n: int, fraction: float, seed: int) -> tuple[np.ndarray, np
     order = np.random.default_rng(derive_seed(seed, "calibration")).permutation(n)
     n_calibration = min(n - 2, max(1, round(fraction * n)))
     return np.sort(order[n_calibration:]), np.sort(order[:n_calibration])
+
+
+def member_stacks(members: int) -> list[np.ndarray]:
+    """The member indices of each stack: ``members`` split into ceil(members /
+    :data:`STACK_SIZE`) runs of consecutive members, as even as they go; the same whatever
+    the fit's threads."""
+    count = -(-members // STACK_SIZE)
+    return [g for g in np.array_split(np.arange(members), count) if len(g)]
 
 
 def fit_members_job(job_file: str | Path) -> None:
@@ -232,10 +247,14 @@ class EnsembleSurrogate(Surrogate):
 
     def _fit_members(self, x: np.ndarray, y: np.ndarray, seeds: list[int]) -> list[Surrogate]:
         """The ``nn`` members of ``seeds`` fitted on ``x`` (n, d) and ``y`` (n, m), physical
-        units: one stack here (``threads = 1``), or stacks side by side in worker processes."""
+        units, in the stacks of :func:`member_stacks`: one after the other here
+        (``threads = 1``), or side by side in worker processes of one TensorFlow thread each
+        (so that a stack runs on one thread whatever ``threads``, as here)."""
+        stacks = member_stacks(len(seeds))
         if self.threads > 1 and len(seeds) > 1:
-            return self._fit_in_processes(x, y, seeds)
-        return self._stacked_members(x, y, seeds)
+            return self._fit_in_processes(x, y, seeds, stacks)
+        return [member for stack in stacks
+                for member in self._stacked_members(x, y, [seeds[k] for k in stack])]
 
     def _stacked_members(self, x: np.ndarray, y: np.ndarray, seeds: list[int]) -> list[Surrogate]:
         """The members of ``seeds`` trained together in this process
@@ -276,12 +295,12 @@ class EnsembleSurrogate(Surrogate):
             member.n_train, member.fit_seconds, member.fitted = len(x), seconds, True
         return members
 
-    def _fit_in_processes(self, x: np.ndarray, y: np.ndarray, seeds: list[int]) -> list[Surrogate]:
-        """Members split into up to ``threads`` groups of consecutive members, each group
-        one stack in a worker process of its own (one TensorFlow thread), read back here."""
+    def _fit_in_processes(self, x: np.ndarray, y: np.ndarray, seeds: list[int],
+                          groups: list[np.ndarray]) -> list[Surrogate]:
+        """Each stack of ``groups`` (member indices) in a worker process of its own (one
+        TensorFlow thread), at most ``threads`` at a time, read back here."""
         from metacirc.surrogates.registry import load_surrogate
 
-        groups = [g for g in np.array_split(np.arange(len(seeds)), self.threads) if len(g)]
         with tempfile.TemporaryDirectory(prefix="nn_ensemble_") as scratch:
             job_files = []
             for g, group in enumerate(groups):
@@ -292,7 +311,7 @@ class EnsembleSurrogate(Surrogate):
                 job_files.append(Path(scratch) / f"group_{g}.pkl")
                 with open(job_files[-1], "wb") as handle:
                     pickle.dump(job, handle, protocol=pickle.HIGHEST_PROTOCOL)
-            with ThreadPoolExecutor(max_workers=len(groups)) as pool:
+            with ThreadPoolExecutor(max_workers=min(len(groups), self.threads)) as pool:
                 list(pool.map(_run_worker, job_files))
             return [load_surrogate(Path(scratch) / str(k), self.threads)
                     for k in range(len(seeds))]  # fmt: skip
