@@ -32,4 +32,4 @@ def efficiency_params(wildcards):
 
 def design_efficiency_targets():
     return [f"results/{entry}/design/efficiency.{ext}"
-            for model in efficiency_entries(CONFIG) for ext in ("csv", "png")]
+            for entry in efficiency_entries(CONFIG) for ext in ("csv", "png")]
