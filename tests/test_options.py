@@ -313,6 +313,17 @@ def test_the_light_modules_load_no_numba(module):
     subprocess.run([sys.executable, "-c", script], check=True, timeout=120)
 
 
+@pytest.mark.parametrize("module", ["metacirc.study.entries", "metacirc.sampling"])
+def test_reading_entry_settings_loads_neither_salib_nor_scipy_stats(module):
+    """Almost every job reads its entry's settings (metacirc.study.entries), which asks
+    metacirc.sampling for a design's size: SALib and scipy.stats (about 2 s of CPU to
+    import) load only where a design is drawn."""
+    script = (f"import sys, {module}\n"
+              f"heavy = [m for m in ('SALib', 'scipy.stats') if m in sys.modules]\n"
+              f"assert not heavy, heavy\n")
+    subprocess.run([sys.executable, "-c", script], check=True, timeout=120)
+
+
 # --------------------------------------------------------------------- one batching knob
 
 

@@ -24,8 +24,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from SALib.sample import sobol
-from scipy.stats import qmc
 
 from metacirc.parameters import ParameterSpace
 
@@ -65,6 +63,10 @@ def point_set_design(space: ParameterSpace, scheme: str, runs: int, seed: int) -
         )
     if runs < 2:
         raise ValueError(f"a {scheme!r} design needs at least 2 runs, got {runs}")
+    # SciPy's stats and SALib take about 2 s of CPU to import: only the jobs that draw a
+    # design pay it, not every job that reads a design's size from this module
+    from scipy.stats import qmc
+
     problem = space.salib_problem()
     d = problem["num_vars"]
     if scheme == "sobol":
@@ -100,6 +102,8 @@ def saltelli_design(
     """
     if base_samples < 2 or base_samples & (base_samples - 1):
         raise ValueError(f"base_samples must be a power of two (2, 4, 8, ...), got {base_samples}")
+    from SALib.sample import sobol  # see point_set_design
+
     problem = space.salib_problem()
     values = sobol.sample(problem, base_samples, calc_second_order=second_order, seed=seed)
     expected = design_size(problem["num_vars"], base_samples, second_order)
