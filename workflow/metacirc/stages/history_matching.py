@@ -40,6 +40,18 @@ from metacirc.analysis.history_matching_posterior import (
 
 #: The method label of the history-matched posterior's predictive rows.
 LABEL = "history matching posterior (0D)"
+def _wave_progress(log: Any) -> Any:
+    """The waves' progress callback: one log line per wave (none without ``log``)."""
+
+    def progress(row: dict[str, Any]) -> None:
+        if log is not None:
+            log.info("wave %s: %s runs, NROY %.4g of the box, emulator sd / obs sd %s, "
+                     "0D runs non-implausible on every output %s", row["wave"], row["runs"],
+                     row["nroy_share"], row.get("sd_ratio"), row.get("nonimplausible_all_0d"))
+
+    return progress
+
+
 @dataclass
 class PatientMatching:
     """What the stage writes: every run, the waves, the posterior draws and diagnostics,
@@ -76,14 +88,8 @@ def match_patient(pre_model: Any, post_model: Any, uq: dict[str, Any],
     def simulate(design: pd.DataFrame) -> pd.DataFrame:
         return pre_model.simulate(design.assign(**fixed))[[*outputs, "status", "reason"]]
 
-    def progress(row: dict[str, Any]) -> None:
-        if log is not None:
-            log.info("wave %s: %s runs, NROY %.4g of the box, emulator sd / obs sd %s, "
-                     "0D runs non-implausible on every output %s", row["wave"], row["runs"],
-                     row["nroy_share"], row.get("sd_ratio"), row.get("nonimplausible_all_0d"))
-
     started = time.perf_counter()
-    matched = history_match(simulate, problem, settings, progress=progress)
+    matched = history_match(simulate, problem, settings, progress=_wave_progress(log))
     matched_at = time.perf_counter()
     nroy = matched.final.nroy
     found = emulator_posterior(matched.final.emulator, half_widths(uq, problem), posterior,
@@ -128,14 +134,8 @@ def match_entry(model: Any, target: dict[str, Any], section: dict[str, Any],
         table = model.simulate(design.set_axis(ids).assign(**fixed))
         return table[[*outputs, "status", "reason"]].reset_index(drop=True)
 
-    def progress(row: dict[str, Any]) -> None:
-        if log is not None:
-            log.info("wave %s: %s runs, NROY %.4g of the box, emulator sd / obs sd %s, "
-                     "0D runs non-implausible on every output %s", row["wave"], row["runs"],
-                     row["nroy_share"], row.get("sd_ratio"), row.get("nonimplausible_all_0d"))
-
     started = time.perf_counter()
-    matched = history_match(simulate, problem, settings, progress=progress)
+    matched = history_match(simulate, problem, settings, progress=_wave_progress(log))
     matched_at = time.perf_counter()
     nroy = matched.final.nroy
     widths = half_widths(target, problem)
