@@ -13,6 +13,7 @@ import openturns as ot
 import pandas as pd
 import pytest
 from metacirc.analysis.metrics import q2_score
+from metacirc.surrogates import pce as pce_module
 from metacirc.surrogates.base import ExtrapolationWarning, InputBound, SurrogateInputError
 from metacirc.surrogates.files import SurrogateFileError
 from metacirc.surrogates.registry import build_surrogate, load_surrogate
@@ -285,3 +286,141 @@ def test_the_same_fit_saves_the_same_bytes(ishigami_data, tmp_path, method, stat
 def test_limit_threads_caps_openturns():
     limit_threads(1)
     assert ot.TBB.GetThreadsNumber() == 1
+
+
+# ---------------------------------------------------------------------- LARS against OpenTURNS
+def _openturns_lars(z: np.ndarray, y: np.ndarray, terms: np.ndarray):
+    """The oracle: OpenTURNS' selection as the package ran it before its own LARS.
+
+    Returns the rows of ``terms`` selected by ``LeastSquaresMetaModelSelection`` (``LARS``,
+    ``CorrectedLeaveOneOut``, Cholesky, error factor 1.2), its smallest LOO error, the
+    entry order of ``LARS``' path, and a function giving OpenTURNS' corrected LOO error of
+    least squares on given rows.
+    """
+    n, d = z.shape
+    basis = ot.OrthogonalProductPolynomialFactory([ot.LegendreFactory()] * d,
+                                                  ot.LinearEnumerateFunction(d))  # fmt: skip
+    functions = [basis.build(rank) for rank in pce_module._linear_ranks(terms)]
+    sample, output, weights = ot.Sample(z), ot.Sample(y[:, None]), ot.Point(n, 1.0 / n)
+    proxy = ot.DesignProxy(sample, functions)
+    everything = ot.Indices(list(range(len(terms))))
+    method, factor = ("LeastSquaresMetaModelSelection-DecompositionMethod",
+                      "LeastSquaresMetaModelSelection-MaximumErrorFactor")  # fmt: skip
+    previous = ot.ResourceMap.GetAsString(method), ot.ResourceMap.GetAsScalar(factor)
+    try:
+        ot.ResourceMap.SetAsString(method, "Cholesky")
+        ot.ResourceMap.SetAsScalar(factor, 1.2)
+        selection = ot.LeastSquaresMetaModelSelection(sample, output, weights, functions,
+                                                      everything, ot.LARS(),
+                                                      ot.CorrectedLeaveOneOut())  # fmt: skip
+        selection.run(proxy)
+    finally:
+        ot.ResourceMap.SetAsString(method, previous[0])
+        ot.ResourceMap.SetAsScalar(factor, previous[1])
+    selected = np.flatnonzero(np.array(selection.getCoefficients()) != 0.0)
+    sequence = ot.LARS().build(sample, output, functions, everything)
+    order = [int(list(sequence.getIndices(k))[-1]) for k in range(sequence.getSize())]
+
+    def loo(rows: np.ndarray) -> float:
+        return ot.CorrectedLeaveOneOut().run(output, weights, ot.Indices([int(r) for r in rows]),
+                                             proxy)  # fmt: skip
+
+    return selected, selection.getRelativeError() * n, order, loo
+
+
+def _noisy_polynomial(n: int, d: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` uniform points of [-1, 1]^d and a sparse polynomial of them plus noise and a sine."""
+    rng = np.random.default_rng(seed)
+    z = rng.uniform(-1.0, 1.0, (n, d))
+    y = (2.0 + 1.5 * z[:, 0] - 0.8 * z[:, 1] * z[:, 2] + 0.6 * z[:, 3] ** 3
+         + 0.3 * np.sin(3.0 * z[:, -1]) + 0.05 * rng.standard_normal(n))  # fmt: skip
+    return z, y
+
+
+def _liver_sample(n: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Model 1 (liver) simulated at ``n`` uniform points: standardised inputs, two outputs."""
+    from metacirc.models import load_model
+
+    model = load_model("liver")
+    bounds = model.sampled_inputs
+    table = uniform_table(bounds, n, seed=5)
+    result = model.simulate(table)
+    ok = (result["status"] == "ok").to_numpy()
+    low, high = np.array([p.low for p in bounds]), np.array([p.high for p in bounds])
+    z = 2.0 * (table.to_numpy()[ok] - low) / (high - low) - 1.0
+    return z, {name: result[name].to_numpy()[ok] for name in ("cardiac_output", "portal_pressure")}
+
+
+def _lars_problems():
+    """(name, z, y, q, size): small seeded problems where LARS runs (P > n / lars_max_ratio)."""
+    problems = []
+    settings = ((60, 4, 1.0, 70, 11), (90, 5, 1.0, 126, 12), (120, 6, 0.75, 150, 13))
+    for n, d, q, size, seed in settings:
+        z, y = _noisy_polynomial(n, d, seed)
+        problems.append((f"polynomial_d{d}_n{n}", z, y, q, size))
+    z, outputs = _liver_sample(90)
+    for name, y in outputs.items():
+        problems.append((f"liver_{name}", z, y, 1.0, 190))  # the 190 terms of degree <= 2
+    return problems
+
+
+@pytest.fixture(scope="module")
+def lars_problems():
+    return _lars_problems()
+
+
+def test_lars_selects_the_terms_openturns_selects(lars_problems):
+    for name, z, y, q, size in lars_problems:
+        terms = pce_module._multi_indices(z.shape[1], q, size)
+        design = pce_module._design(z, terms)
+        path = pce_module._lars_path(design, design @ design.T, y)
+        selected, error, order, loo = _openturns_lars(z, y, terms)
+        assert len(selected) > 1, name  # a real selection, not only the mean
+        steps = len(path.errors)
+        assert list(path.order) == order[:steps], name  # the same terms enter in the same order
+        np.testing.assert_array_equal(np.sort(path.order[: path.best]), selected, err_msg=name)
+        assert path.errors[path.best - 1] == pytest.approx(error, rel=1e-8), name
+        for k in sorted({1, 2, steps // 3, steps // 2, steps - 1, steps}):
+            assert path.errors[k - 1] == pytest.approx(loo(path.order[:k]), rel=1e-8), (name, k)
+
+
+def test_lars_candidates_refit_the_selected_terms(lars_problems):
+    _, z, y, q, size = lars_problems[1]
+    found = pce_module._lars_candidates(z, y[:, None], q, 4, size, np.array([True]))[0]
+    terms = pce_module._multi_indices(z.shape[1], q, size)
+    selected, error, _, _ = _openturns_lars(z, y, terms)
+    assert found.strategy == "lars" and found.basis_size == size
+    np.testing.assert_array_equal(found.terms, terms[selected])
+    assert found.loo_error == pytest.approx(error, rel=1e-8)  # the refit's LOO is the path's
+    design = pce_module._design(z, found.terms)
+    expected = np.linalg.lstsq(design.T, y, rcond=None)[0]
+    np.testing.assert_allclose(found.coefficients, expected, rtol=1e-8, atol=1e-10)
+
+
+def test_pce_fit_does_not_depend_on_the_thread_count():
+    inputs = [InputBound(f"x{i + 1}", -1.0, 1.0) for i in range(6)]
+    z, y = _noisy_polynomial(200, 6, seed=14)
+    train = pd.DataFrame(z, columns=[p.name for p in inputs])
+    outputs = pd.DataFrame({"y": y, "y2": y**2})
+    test = uniform_table(inputs, 500, seed=15)
+    fits = [build_surrogate("pce", inputs, ["y", "y2"], seed=1, threads=t).fit(train, outputs)
+            for t in (1, 2)]  # fmt: skip
+    assert fits[0].info["outputs"]["y"]["strategy"] == "lars"
+    assert fits[0].info == fits[1].info
+    assert np.array_equal(fits[0].predict(test).to_numpy(), fits[1].predict(test).to_numpy())
+    limit_threads(1)
+
+
+def test_lars_stops_before_a_term_dependent_on_the_active_ones():
+    # inputs on a 3-point grid: P3 equals P1 there, so the basis of degree 4 has rank 9 of
+    # 15; OpenTURNS' Cholesky update raises here, the path ends before the dependent term
+    rng = np.random.default_rng(3)
+    z = rng.choice(np.array([-1.0, 0.0, 1.0]), (45, 2))
+    y = 1.0 + z[:, 0] + 0.5 * z[:, 0] * z[:, 1] + 0.1 * rng.standard_normal(45)
+    terms = pce_module._multi_indices(2, 1.0, 15)
+    design = pce_module._design(z, terms)
+    path = pce_module._lars_path(design, design @ design.T, y)
+    assert np.linalg.matrix_rank(design[path.order]) == len(path.order) < 15
+    assert np.all(np.isfinite(path.errors)) and 1 <= path.best <= len(path.order)
+    found = pce_module._lars_candidates(z, y[:, None], 1.0, 4, 15, np.array([True]))[0]
+    assert np.isfinite(found.loo_error) and len(found.terms) == path.best

@@ -20,15 +20,27 @@ fitted depends on the ratio n / P of training points to basis terms:
   equations of the largest scores every degree of that q for every output at once (the
   Gram matrix of an orthonormal basis sampled at n >= 4 P points is well conditioned).
 * ``n / P < lars_max_ratio`` and ``P <= lars_max_ratio * n``: sparse selection by LARS
-  with the corrected LOO criterion
-  (``ot.LeastSquaresMetaModelSelection`` with ``ot.LARS()`` and
-  ``ot.CorrectedLeaveOneOut()``, what ``LeastSquaresMetaModelSelectionFactory`` runs inside
-  ``FunctionalChaosAlgorithm``), and the selected terms refitted by least squares. LARS
-  costs grow fast with n (it refits and scores every step of its path) and it runs once
-  per output, so it is tried only up to ``lars_max_train`` points; per output and q only
-  while the degree keeps lowering the LOO error (the search of that q stops after two
-  degrees without improvement); not on a basis scored already under another q; and, once
-  n x P exceeds 1e5, only on bases at least twice the last one LARS scored for that q
+  with the corrected LOO criterion, and the selected terms refitted by least squares.
+  The selection is that of OpenTURNS' ``LeastSquaresMetaModelSelection`` with ``LARS()``
+  and ``CorrectedLeaveOneOut()`` (what ``LeastSquaresMetaModelSelectionFactory`` runs
+  inside ``FunctionalChaosAlgorithm``), computed by :func:`_lars_path`: plain LAR on the
+  candidate basis (the constant enters first), each step's active set scored by the
+  corrected LOO error of its least-squares fit, the path stopped as OpenTURNS stops it
+  (see ``_MAXIMUM_ERROR_FACTOR``), and the step of smallest error kept. It selects the
+  terms OpenTURNS selects, with LOO errors equal to rounding (tested against OpenTURNS).
+  OpenTURNS refactorises the active set and recomputes its leverages at every step
+  (O(n k^2) for k active terms, k up to n); here the inverse Cholesky factor, the
+  leverages and the residual grow by one term per step (O((n + P) k)) and one Gram matrix
+  serves every output: on Model 1 at 500 points (a basis of 1,348 terms) one output's
+  selection takes 0.04-0.09 s instead of 1.6-3.7 s, and the whole PCE fit at 500 points
+  1.9 s instead of 65 s (Model 2: 1.8 s, 52 s; Model 3: 0.5 s, 11 s; one core,
+  ``benchmarks/bench_pce_lars.py``). LARS runs once per output and candidate basis; the
+  search below was set when OpenTURNS' selection took seconds and is kept, so that the
+  same candidates are scored: LARS is tried only up to ``lars_max_train`` points; per
+  output and q only while the degree keeps lowering the LOO error (the search of that q
+  stops after two degrees without improvement); not on a basis scored already under
+  another q; and, once n x P exceeds 1e5, only on bases at least twice the last one LARS
+  scored for that q
   (consecutive strata often add a few pure terms). Bases over ``lars_max_ratio * n``
   terms are not tried: LARS keeps fewer than n terms, and searching a much larger basis
   adds selection noise (on Model 1 at 100 points, LARS on 1,825 terms reached Q² 0.82
@@ -52,8 +64,6 @@ relative size 1e-4 moves the prediction by about that fraction of the output's s
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -70,15 +80,19 @@ from metacirc.surrogates.threads import limit_threads
 
 STATE_FILE = "pce.npz"
 
-#: OpenTURNS settings used while LARS runs (the previous values are put back afterwards).
-#: Cholesky is about 4 times faster than the default SVD for the least-squares refits along
-#: the LARS path, and stable for an orthonormal basis. The path stops once its LOO error
-#: exceeds 1.2 (default 2) times the best so far: twice as fast on Model 1 at 500 points,
-#: with the same terms selected.
-_LARS_RESOURCES: dict[str, str | float] = {
-    "LeastSquaresMetaModelSelection-DecompositionMethod": "Cholesky",
-    "LeastSquaresMetaModelSelection-MaximumErrorFactor": 1.2,
-}
+#: how the LARS path is stopped and scored, as OpenTURNS' ``LeastSquaresMetaModelSelection``
+#: with ``ot.LARS()`` and ``ot.CorrectedLeaveOneOut()`` stops it with these ``ResourceMap``
+#: values: once more than ``_SMALL_BASIS_SIZE`` terms are active, a step whose LOO error is
+#: not below the best so far ends the path if that error exceeds ``_MAXIMUM_ERROR_FACTOR``
+#: times the best (OpenTURNS' default is 2; 1.2 halved its cost on Model 1 at 500 points
+#: with the same terms selected) or exceeds ``_MAXIMUM_ERROR`` (relative error 0.5, i.e.
+#: Q² 0.5). LARS itself stops after min(P, n - 1) steps or once the L1 norm of its
+#: coefficients stops changing (relative change <= ``_MAXIMUM_RELATIVE_CONVERGENCE``,
+#: OpenTURNS' default: the smallest positive double, so only an exactly unchanged norm).
+_MAXIMUM_ERROR_FACTOR = 1.2
+_MAXIMUM_ERROR = 0.5
+_SMALL_BASIS_SIZE = 10
+_MAXIMUM_RELATIVE_CONVERGENCE = float(np.finfo(float).tiny)
 
 #: consecutive degrees without a lower LOO error after which the LARS search of an output
 #: stops (for one q): the error need not fall at every degree, e.g. for an output even in
@@ -87,7 +101,8 @@ _PATIENCE = 2
 
 #: a costly LARS candidate is scored only if its basis is at least this many times the
 #: last one scored for the same q (consecutive q-strata often add only a few pure terms);
-#: a candidate is costly when n x P exceeds _LARS_CHEAP_WORK (LARS then takes seconds)
+#: a candidate is costly when n x P exceeds _LARS_CHEAP_WORK (OpenTURNS' LARS then took
+#: seconds; the rule is kept so that the candidates scored stay those it was tuned with)
 _LARS_GROWTH = 2.0
 _LARS_CHEAP_WORK = 100_000
 
@@ -491,33 +506,147 @@ def _lars_candidates(
 ) -> dict[int, _Expansion]:
     """LARS (corrected LOO) on the first ``size`` terms of the q-basis, outputs of the mask.
 
-    The selected terms are refitted by least squares; the LOO error is that of the refit.
+    The design matrix and its Gram matrix are built once for all outputs; each output has
+    its own LARS path (:func:`_lars_path`). The terms of the step of smallest LOO error are
+    refitted by least squares (:func:`_refit`, the mean term always kept); the LOO error
+    recorded is that of the refit. An output constant on the sample gets no candidate (its
+    constant expansion is exact).
     """
-    n, d = z.shape
-    terms = _multi_indices(d, q, size)
-    basis = _linear_basis(d)
-    ranks = _linear_ranks(terms)
-    functions = [basis.build(rank) for rank in ranks]
-    sample = ot.Sample(z)
-    proxy = ot.DesignProxy(sample, functions)
-    weights = ot.Point(n, 1.0 / n)
+    terms = _multi_indices(z.shape[1], q, size)
+    design = _design(z, terms)  # (P, n)
+    gram = design @ design.T
     found: dict[int, _Expansion] = {}
-    with _resources(_LARS_RESOURCES):
-        for j in np.flatnonzero(outputs):
-            selection = ot.LeastSquaresMetaModelSelection(
-                sample, ot.Sample(y[:, [j]]), weights, functions, ot.Indices(list(range(size))),
-                ot.LARS(), ot.CorrectedLeaveOneOut(),
-            )  # fmt: skip
-            selection.run(proxy)
-            selected = np.flatnonzero(np.array(selection.getCoefficients()) != 0.0)
-            if 0 not in selected:
-                selected = np.concatenate([[0], selected])  # keep the mean term
-            fit = _refit(z, y[:, j], terms[selected])
-            if fit is not None:
-                coefficients, loo = fit
-                found[int(j)] = _Expansion(q, degree, size, "lars", loo, terms[selected],
-                                           coefficients)  # fmt: skip
+    for j in np.flatnonzero(outputs):
+        if np.ptp(y[:, j]) == 0.0:
+            continue
+        path = _lars_path(design, gram, y[:, j])
+        selected = np.sort(path.order[: path.best])
+        if 0 not in selected:
+            selected = np.concatenate([[0], selected])  # keep the mean term
+        fit = _refit(z, y[:, j], terms[selected])
+        if fit is not None:
+            coefficients, loo = fit
+            found[int(j)] = _Expansion(q, degree, size, "lars", loo, terms[selected],
+                                       coefficients)  # fmt: skip
     return found
+
+
+@dataclass
+class _LarsPath:
+    """A LARS path scored by the corrected LOO error of the least-squares refit per step.
+
+    ``order``: the basis rows in the order they entered (the constant first); ``errors``:
+    the corrected LOO error (relative to the output variance) of the least-squares fit on
+    the first k + 1 entered terms, for each step k run; ``best``: the number of entered
+    terms of the smallest error (the first such step on ties).
+    """
+
+    order: np.ndarray
+    errors: np.ndarray
+    best: int
+
+
+def _lars_path(design: np.ndarray, gram: np.ndarray, y: np.ndarray) -> _LarsPath:
+    """Least angle regression (plain LAR) of ``y`` on the rows of ``design``, scored per step.
+
+    ``design`` is the transposed design matrix (P, n) of an orthonormal basis whose row 0 is
+    the constant, ``gram`` its Gram matrix ``design @ design.T``, ``y`` (n,) one output in
+    its physical unit. The arithmetic is that of OpenTURNS' ``LARS`` (the constant enters
+    first, then the inactive term most correlated with the LARS residual; the equiangular
+    step; the same stopping rules) and of ``LeastSquaresMetaModelSelection`` with
+    ``CorrectedLeaveOneOut`` scoring each step's active set (stopped as the module's
+    ``_MAXIMUM_*`` constants say), computed incrementally instead of refactorised per step:
+
+    * the inverse ``L^-1`` of the Cholesky factor of the active Gram matrix grows by one
+      row per step (``l = L^-1 g``, pivot ``sqrt(G_jj - l.l)``), giving the LARS direction
+      (``L^-T L^-1 s``) and ``trace(G_AA^-1)`` (sum of squares of ``L^-1``) by products,
+      not triangular solves (a solve costs more in call overhead than in arithmetic);
+    * the rows of ``B = L^-1 Psi_A^T`` are an orthonormal basis of the active columns: each
+      new row adds its square to the leverages ``h`` and removes its projection from the
+      least-squares residual ``r``;
+    * the correlations ``Psi^T (y - mu)`` are updated by ``G_{:,A}`` times the step.
+
+    A step costs O((P + n) k) for k active terms, against O(n k^2) for a refit from scratch.
+    The path ends early if a new term's pivot is not positive (its column is, to rounding,
+    in the span of the active ones): the least-squares refit is then singular.
+    """
+    size, n = design.shape
+    limit = min(size, n - 1)
+    variance = np.var(y, ddof=1)  # a constant y scores inf at every step
+    correlation = design @ y  # Psi^T (y - mu), the LARS fit mu starting at 0
+    active = np.zeros(size, dtype=bool)
+    order = np.zeros(limit, dtype=np.int64)
+    inverse_factor = np.zeros((limit, limit))  # L^-1, lower, L L^T = G_AA (entry order)
+    gram_active = np.zeros((size, limit), order="F")  # G[:, A], column k = G[:, order[k]]
+    orthonormal = np.zeros((limit, n))  # B = L^-1 Psi_A^T
+    leverage = np.zeros(n)
+    residual = np.array(y, dtype=float)  # of the least-squares fit on the active set
+    trace = 0.0  # trace(G_AA^-1)
+    coefficients = np.zeros(limit)  # LARS coefficients, entry order
+    norm = 0.0  # their L1 norm
+    convergence = 1.0
+    errors: list[float] = []
+    best_error, best = np.inf, 0
+    k = 0
+    while k < limit and convergence > _MAXIMUM_RELATIVE_CONVERGENCE:
+        if k == 0:
+            j, top = 0, abs(float(correlation[0]))
+        else:
+            magnitude = np.where(active, -1.0, np.abs(correlation))
+            j = int(np.argmax(magnitude))
+            top = float(magnitude[j])
+        # grow the Cholesky factor, its inverse and B by term j
+        column = gram_active[j, :k]  # G[A, j] (= G[j, A] up to rounding of the product)
+        projection = inverse_factor[:k, :k] @ column  # l = L^-1 g
+        pivot = float(gram[j, j] - projection @ projection)
+        if not pivot > 0.0:
+            break
+        diagonal = np.sqrt(pivot)
+        inverse_row = -(projection @ inverse_factor[:k, :k]) / diagonal
+        inverse_factor[k, :k] = inverse_row
+        inverse_factor[k, k] = 1.0 / diagonal
+        trace += float(inverse_row @ inverse_row) + 1.0 / pivot
+        row = (design[j] - projection @ orthonormal[:k]) / diagonal
+        orthonormal[k] = row
+        leverage += row * row
+        residual -= row * (row @ residual)
+        order[k] = j
+        active[j] = True
+        gram_active[:, k] = gram[:, j]
+        k += 1
+        # corrected LOO error of the least-squares fit on the k active terms
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            loo_residual = residual / (1.0 - leverage)
+            mean_square = (loo_residual @ loo_residual) / n
+            error = float(mean_square / variance * (n / (n - k) * (1.0 + trace)))
+        if not np.isfinite(error):
+            error = np.inf
+        errors.append(error)
+        if error < best_error:
+            best_error, best = error, k
+        elif k > _SMALL_BASIS_SIZE and (
+            not error <= _MAXIMUM_ERROR_FACTOR * best_error or error > _MAXIMUM_ERROR
+        ):
+            break
+        # the equiangular LARS step
+        signs = np.where(correlation[order[:k]] < 0.0, -1.0, 1.0)
+        direction = (inverse_factor[:k, :k] @ signs) @ inverse_factor[:k, :k]  # G_AA^-1 s
+        scale = 1.0 / np.sqrt(float(signs @ direction))
+        direction *= scale
+        along = gram_active[:, :k] @ direction  # Psi^T u, u the equiangular direction
+        step = top / scale
+        others, others_along = correlation[~active], along[~active]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            candidates = np.concatenate([(top - others) / (scale - others_along),
+                                         (top + others) / (scale + others_along)])  # fmt: skip
+        positive = candidates[candidates > 0.0]
+        if positive.size:
+            step = min(step, float(positive.min()))
+        correlation -= step * along
+        coefficients[:k] += step * direction
+        previous, norm = norm, float(np.sum(np.abs(coefficients[:k])))
+        convergence = abs(1.0 - previous / norm) if norm > 0.0 else -1.0
+    return _LarsPath(order[:k].copy(), np.array(errors), best)
 
 
 def _refit(z: np.ndarray, y: np.ndarray, terms: np.ndarray) -> tuple[np.ndarray, float] | None:
@@ -564,12 +693,6 @@ def _truncated(expansion: _Expansion, threshold: float) -> _Expansion:
 
 
 # ---------------------------------------------------------------------- OpenTURNS results
-@cache
-def _linear_basis(d: int) -> ot.OrthogonalProductPolynomialFactory:
-    """Orthonormal Legendre product basis on [-1, 1]^d, linearly enumerated."""
-    return ot.OrthogonalProductPolynomialFactory([ot.LegendreFactory()] * d, _enumeration(d, 1.0))
-
-
 def _linear_ranks(terms: np.ndarray) -> list[int]:
     """Positions of the multi-indices ``terms`` in the linear enumeration."""
     enumeration = _enumeration(terms.shape[1], 1.0)
@@ -600,28 +723,3 @@ def _chaos_result(
     result.setIsLeastSquares(True)
     result.setInvolvesModelSelection(expansion.strategy == "lars")
     return result
-
-
-@contextmanager
-def _resources(values: dict[str, str | float]) -> Iterator[None]:
-    """Set OpenTURNS ``ResourceMap`` keys (string or scalar) for the duration of the block."""
-
-    def get(key: str, value: str | float) -> str | float:
-        if isinstance(value, str):
-            return ot.ResourceMap.GetAsString(key)
-        return ot.ResourceMap.GetAsScalar(key)
-
-    def put(key: str, value: str | float) -> None:
-        if isinstance(value, str):
-            ot.ResourceMap.SetAsString(key, value)
-        else:
-            ot.ResourceMap.SetAsScalar(key, float(value))
-
-    previous = {key: get(key, value) for key, value in values.items()}
-    try:
-        for key, value in values.items():
-            put(key, value)
-        yield
-    finally:
-        for key, value in previous.items():
-            put(key, value)
