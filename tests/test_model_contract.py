@@ -108,6 +108,36 @@ def test_numba_cache_is_keyed_on_the_model_sources(tmp_path):
     assert source_digest(tmp_path) != before
 
 
+
+def test_compiled_models_are_cached_for_every_checkout_of_the_same_sources(tmp_path):
+    """A second copy of the package (another path, newer files) loads the first copy's
+    compiled code instead of compiling it again; an edited model source compiles anew."""
+    import shutil
+    import subprocess
+
+    package = Path(load_model.__code__.co_filename).parents[1]
+    call = ("import sys; from metacirc.models.components.valves import valve_flow as f; "
+            "f(10.0, 2.0, -2.0, 2.0, 1.0); s = f.stats; "
+            "print(len(s.cache_hits), len(s.cache_misses))")  # fmt: skip
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+
+    def run(copy: str) -> tuple[int, int]:
+        out = subprocess.run([sys.executable, "-c", call], cwd=tmp_path, text=True, check=True,
+                             capture_output=True, env={**env, "PYTHONPATH": str(tmp_path / copy)})
+        hits, misses = out.stdout.split()
+        return int(hits), int(misses)
+
+    for copy in ("first", "second", "edited"):
+        shutil.copytree(package, tmp_path / copy / "metacirc",
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    assert run("first") == (0, 1)  # compiled and written to the cache
+    assert run("second") == (1, 0)  # the same sources elsewhere: read from it
+    with (tmp_path / "edited" / "metacirc" / "models" / "pah.py").open("a") as source:
+        source.write("\n# edited\n")
+    assert run("edited") == (0, 1)  # other sources: another cache folder
+
+
 # -------------------------------------------------- a new built-in model: two files, one line
 
 LUNG_MODULE = """
