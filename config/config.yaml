@@ -16,6 +16,8 @@ models:
   pah:                   # Model 2: pulmonary arterial hypertension with a Potts shunt
     variant: post        # post (shunt) | pre (no shunt)
     base_samples: 1024   # 22,528 runs with 10 inputs
+    methods: [nn, nn_paper, pce, gp]   # Model 2's NN ensemble is pah_pre's (the posterior's
+                         # emulator); one more here cost 270 s of the study's 25 minutes
   pah_pre:               # Model 2 again, before the intervention (no shunt): the patient UQ's
     model: pah           # inverse problem runs on its NN
     variant: pre
