@@ -442,3 +442,22 @@ def test_a_resumed_run_gives_the_runs_of_an_uninterrupted_one():
     fresh = history_match(radius_model, problem, settings(3))
     pd.testing.assert_frame_equal(resumed.runs, fresh.runs, check_exact=True)
     assert resumed.waves["wave"].tolist() == fresh.waves["wave"].tolist() == [0, 1, 2, 3]
+
+
+def test_the_outputs_by_wave_figure_has_the_same_bytes_for_the_same_runs(tmp_path):
+    from metacirc.plots.history_matching import plot_outputs_by_wave
+
+    rng = np.random.default_rng(3)
+    runs = pd.DataFrame({"wave": np.repeat([0, 1, 2], 20), "status": "ok",
+                         "mean_pa_pressure": rng.normal(50.0, 5.0, 60),
+                         "lv_stroke_volume": rng.normal(60.0, 8.0, 60)})  # fmt: skip
+    runs.loc[5, "status"] = "failed"
+    measurements = pd.DataFrame({"output": ["mean_pa_pressure", "lv_stroke_volume"],
+                                 "value": [52.0, 58.0], "observation_sd": [2.0, 4.0]})
+    figures = []
+    for k in range(2):
+        np.random.seed(k)  # noqa: NPY002 (numpy's global state, which seaborn drew from)
+        np.random.uniform(size=k + 1)  # noqa: NPY002
+        plot_outputs_by_wave(runs, measurements, 3.0, tmp_path / f"waves{k}.png")
+        figures.append((tmp_path / f"waves{k}.png").read_bytes())
+    assert figures[0] == figures[1]

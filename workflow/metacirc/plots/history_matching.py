@@ -84,11 +84,19 @@ def plot_outputs_by_wave(runs: pd.DataFrame, measurements: pd.DataFrame, thresho
     rows = int(np.ceil(n / columns))
     fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 2.9 * rows), squeeze=False)
     ok = runs[runs["status"] == "ok"]
+    waves = np.sort(ok["wave"].unique())
+    # the runs spread sideways within their wave by a seeded jitter (seaborn's stripplot
+    # draws it from numpy's global generator: the same runs gave other bytes every time)
+    jitter = np.random.default_rng(0).uniform(-0.3, 0.3, len(ok))
     for ax, (_, measured) in zip(axes.flat, measurements.iterrows(), strict=False):
         name, value, sd = measured["output"], measured["value"], measured["observation_sd"]
         relative = 100.0 * (ok[name] - value) / abs(value)
-        sns.stripplot(x=ok["wave"], y=relative, ax=ax, size=2, alpha=0.5, color="#4c72b0",
-                      jitter=0.3)
+        ax.scatter(ok["wave"].to_numpy() + jitter, relative, s=4, alpha=0.5, color="#4c72b0",
+                   linewidths=0)
+        ax.set_xticks(waves)
+        ax.grid(False, axis="x")
+        if len(waves):
+            ax.set_xlim(waves[0] - 0.5, waves[-1] + 0.5)
         band = 100.0 * threshold * sd / abs(value)
         ax.axhspan(-band, band, color="#55a868", alpha=0.25)
         ax.axhline(0.0, color="#2d6a4f", linewidth=1)
