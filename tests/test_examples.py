@@ -3,7 +3,7 @@ parameter-space files and studies, and (slow) each study at a tiny size through 
 
 examples/windkessel_c: a C program (compiled here with the system C compiler) run through the
 command route. examples/naghavi: ModularCirc's Naghavi model, run by naghavi_run.py in its
-own pinned virtual environment (built here from PyPI, about 40 s).
+own pinned virtual environment (built once here from PyPI by the tiny study, about 40-80 s).
 """
 
 from __future__ import annotations
@@ -205,25 +205,10 @@ def _pypi_reachable() -> bool:
         return False
 
 
-@pytest.fixture(scope="module")
-def naghavi_python(tmp_path_factory) -> Path:
-    """A venv built from examples/naghavi/requirements.txt, as rule build_environment does."""
-    env = tmp_path_factory.mktemp("naghavi") / "env"
-    subprocess.run([sys.executable, "-m", "venv", str(env)], check=True)
-    python = env / "bin" / "python"
-    install = subprocess.run(
-        [str(python), "-m", "pip", "install", "--disable-pip-version-check", "-q", "-r",
-         str(NAGHAVI / "requirements.txt")], capture_output=True, text=True, timeout=1200,
-    )
-    if install.returncode != 0:
-        if not _pypi_reachable():
-            pytest.skip("PyPI is unreachable: cannot build the Naghavi example's environment")
-        pytest.fail(install.stdout[-3000:] + install.stderr[-3000:])
-    return python
-
-
 @pytest.mark.slow
-def test_naghavi_runner_simulates_in_its_own_environment(naghavi_python, tmp_path):
+@pytest.mark.xdist_group("naghavi")  # one worker: one tiny study and environment for both
+def test_naghavi_runner_simulates_in_its_own_environment(naghavi_study, tmp_path):
+    naghavi_python = naghavi_study / "results" / "naghavi" / "simulator" / "env" / "bin" / "python"
     space = _naghavi_space()
     table = _defaults_table(space, 3, lv_e_act=[3.0, 4.5, np.nan])
     table = table[list(reversed(table.columns))]
@@ -292,12 +277,25 @@ def test_windkessel_study_runs_at_a_tiny_size(tmp_path):
     assert (results / "assessment" / "metrics.csv").stat().st_size > 0
 
 
-@pytest.mark.slow
-def test_naghavi_study_runs_at_a_tiny_size(tmp_path):
+@pytest.fixture(scope="module")
+def naghavi_study(tmp_path_factory) -> Path:
+    """The Naghavi example's folder after a tiny study of it (N = 2, 36 runs, one nn fit):
+    rule build_environment built its pinned environment from requirements.txt, which the
+    runner's own test then uses (one environment, 40-80 s, for both tests)."""
     study = _tiny_study("naghavi", 2, [20])
     study["models"]["naghavi"]["simulator"]["chunk_size"] = 0
-    workdir = _run_study(tmp_path, "naghavi", study)
-    results = workdir / "results" / "naghavi"
+    try:
+        return _run_study(tmp_path_factory.mktemp("naghavi"), "naghavi", study)
+    except AssertionError:
+        if not _pypi_reachable():
+            pytest.skip("PyPI is unreachable: cannot build the Naghavi example's environment")
+        raise
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("naghavi")
+def test_naghavi_study_runs_at_a_tiny_size(naghavi_study):
+    results = naghavi_study / "results" / "naghavi"
     dataset = pd.read_parquet(results / "dataset.parquet")
     assert len(dataset) == (16 + 2) * 2
     assert (dataset["status"] == "ok").mean() > 0.8
