@@ -506,6 +506,12 @@ def test_a_study_of_a_user_callable_runs_through_the_data_stages_and_an_nn(tmp_p
             "methods": ["nn"],
             "simulator": {"callable": f"{HERE}/toy.py:one_raises", "batched": False,
                           "threads": 2},
+        }, "toy_waves": {  # the same model, its runs chosen in waves (issue 20, item 6)
+            "space_file": f"{HERE}/toy.yaml",
+            "methods": ["nn"],
+            "design": {"scheme": "adaptive", "initial": 16, "batch": 8, "budget": 32,
+                       "candidates": 64},
+            "simulator": {"callable": f"{HERE}/toy.py:one_raises", "batched": False},
         }},
         "simulation": {"shards": 2, "batch_size": 16},
         "split": {"training_sizes": [40]},
@@ -517,7 +523,7 @@ def test_a_study_of_a_user_callable_runs_through_the_data_stages_and_an_nn(tmp_p
     }
     (workdir / "config" / "config.yaml").write_text(yaml.safe_dump(study))
     targets = ["results/toy/dataset.parquet", "results/toy/split/split.parquet",
-               "results/toy/surrogates/nn"]
+               "results/toy/surrogates/nn", "results/toy_waves/dataset.parquet"]
     result = subprocess.run([SNAKEMAKE, "--cores", "2", *targets], cwd=workdir,
                             capture_output=True, text=True, timeout=1200)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
@@ -533,3 +539,13 @@ def test_a_study_of_a_user_callable_runs_through_the_data_stages_and_an_nn(tmp_p
     counts = pd.read_csv(workdir / "results/toy/status_counts.csv")
     assert set(counts["status"]) == {OK, SIMULATION_ERROR}
     assert any((workdir / "results/toy/surrogates/nn").iterdir())
+    # the adaptive entry: wave 0 (16 Sobol' runs), then two waves of 8 proposed from the
+    # runs so far; its budget counts the failed runs, which stay with their status
+    waves = pd.read_parquet(workdir / "results/toy_waves/dataset.parquet")
+    assert list(waves["sample_id"]) == list(range(32))
+    assert list(waves["wave"]) == [0] * 16 + [1] * 8 + [2] * 8
+    high = waves["a"] > 0.5
+    assert high.any() and (waves.loc[high, "status"] == SIMULATION_ERROR).all()
+    assert (waves.loc[~high, "status"] == OK).all()
+    table = pd.read_csv(workdir / "results/toy_waves/design/waves.csv")
+    assert list(table["wave"]) == [0, 1, 2]
