@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from metacirc.models.user.build import environment_python, user_paths
 from metacirc.models.user.spec import parse_simulator, simulator_problems
 from metacirc.parameters import load_parameter_space
 from workflow_copy import copy_workflow
@@ -208,7 +209,7 @@ def _pypi_reachable() -> bool:
 @pytest.mark.slow
 @pytest.mark.xdist_group("naghavi")  # one worker: one tiny study and environment for both
 def test_naghavi_runner_simulates_in_its_own_environment(naghavi_study, tmp_path):
-    naghavi_python = naghavi_study / "results" / "naghavi" / "simulator" / "env" / "bin" / "python"
+    naghavi_python = environment_python(user_paths("naghavi", naghavi_study)["env"])
     space = _naghavi_space()
     table = _defaults_table(space, 3, lv_e_act=[3.0, 4.5, np.nan])
     table = table[list(reversed(table.columns))]
