@@ -74,12 +74,13 @@ NEAR_FACE = 0.05  # a run is near a face when a unit coordinate is within this o
 
 
 class Study:
-    """Model 2 as the default study builds it: model, filtered space, seeds."""
+    """An entry of the default study (Model 2, ``pah``, unless told) as the study builds
+    it: model, filtered space, seeds."""
 
-    def __init__(self) -> None:
+    def __init__(self, entry: str = ENTRY) -> None:
         with open(REPO / "config" / "config.yaml", encoding="utf-8") as handle:
             self.config = validate_config(yaml.safe_load(handle))
-        self.settings = model_settings(self.config, ENTRY)
+        self.settings = model_settings(self.config, entry)
         self.model = build_model(self.settings)
         self.space = self.model.space.with_ranges(self.settings.filter_ranges)
         self.inputs = [p.name for p in self.space.sampled_inputs]

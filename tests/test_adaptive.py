@@ -134,6 +134,11 @@ def test_a_wave_keeps_away_from_where_runs_fail():
     assert (design["x1"] <= 0.5).mean() >= 0.8
     assert row["pool_runs"] == int((runs["status"] == "ok").sum())
     assert row["mean_success_probability"] < 0.8
+    # the ablation of bench_success_weighting.py: without the classifier the same wave
+    # spends most of its runs where they fail (ALC points to the box the GP has not seen)
+    blind, blind_row = propose_wave(space, settings, 1, runs, False, 4, weigh_success=False)
+    assert (blind["x1"] > 0.5).mean() >= 0.5  # 1.0 here, where the GP knows nothing
+    assert blind_row["mean_success_probability"] == 1.0
 
 
 def test_the_physiological_ranges_count_as_failures_when_training_on_them():

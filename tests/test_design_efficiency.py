@@ -128,6 +128,29 @@ def test_the_figure_is_written(compared, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["efficiency.png"]  # no temporary left
 
 
+def test_outputs_that_all_cross_zero_give_no_p99_and_the_figure_says_so(tmp_path):
+    """A model whose every output crosses zero (found with the user toy model through the
+    workflow): Q² is scored, the relative error is undefined, not a crash."""
+    space = _space()
+    toy = Toy()
+
+    def centred(design: pd.DataFrame) -> pd.DataFrame:
+        table = toy(design)
+        return table.assign(y=table["y"] - 2.0, z=table["z"] - 2.0)
+
+    test = centred(pd.DataFrame({"sample_id": np.arange(60),
+                                 "x1": np.linspace(0.0, 0.85, 60),
+                                 "x2": np.linspace(1.0, 0.0, 60)}))
+    settings = EfficiencySettings(sizes=(12,), seeds=1, schemes=("sobol",))
+    result = design_efficiency(space, centred, test, settings, seed=3, train_on="converged",
+                               overrides=TINY_NN)
+    row = result.per_seed.iloc[0]
+    assert np.isfinite(row["lowest_q2"]) and row["lowest_q2_output"] in {"y", "z"}
+    assert np.isnan(row["worst_p99"]) and row["worst_p99_output"] == ""
+    plot_efficiency(result.table, tmp_path / "efficiency.png", "centred toy")
+    assert (tmp_path / "efficiency.png").stat().st_size > 10_000
+
+
 def test_bad_settings_are_rejected_naming_the_field():
     with pytest.raises(ValueError) as error:
         EfficiencySettings(sizes=(), seeds=0, schemes=("lhs",))

@@ -511,8 +511,13 @@ def test_a_study_of_a_user_callable_runs_through_the_data_stages_and_an_nn(tmp_p
             "methods": ["nn"],
             "design": {"scheme": "adaptive", "initial": 16, "batch": 8, "budget": 32,
                        "candidates": 64},
+            "test_design": {"runs": 32},
             "simulator": {"callable": f"{HERE}/toy.py:one_raises", "batched": False},
         }},
+        # runs against accuracy on the user model, its runs in the stage's own job
+        "efficiency": {"enabled": True, "models": ["toy_waves"], "sizes": [16, 32],
+                       "seeds": 1, "schemes": ["sobol", "adaptive"], "initial": 16,
+                       "batch": 8, "candidates": 64},
         "simulation": {"shards": 2, "batch_size": 16},
         "split": {"training_sizes": [40]},
         "surrogates": {"methods": ["nn"], "settings": {"nn": {"epochs": 5, "max_steps": 30}}},
@@ -523,7 +528,8 @@ def test_a_study_of_a_user_callable_runs_through_the_data_stages_and_an_nn(tmp_p
     }
     (workdir / "config" / "config.yaml").write_text(yaml.safe_dump(study))
     targets = ["results/toy/dataset.parquet", "results/toy/split/split.parquet",
-               "results/toy/surrogates/nn", "results/toy_waves/dataset.parquet"]
+               "results/toy/surrogates/nn", "results/toy_waves/dataset.parquet",
+               "results/toy_waves/design/efficiency.csv"]
     result = subprocess.run([SNAKEMAKE, "--cores", "2", *targets], cwd=workdir,
                             capture_output=True, text=True, timeout=1200)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
@@ -549,3 +555,11 @@ def test_a_study_of_a_user_callable_runs_through_the_data_stages_and_an_nn(tmp_p
     assert (waves.loc[~high, "status"] == OK).all()
     table = pd.read_csv(workdir / "results/toy_waves/design/waves.csv")
     assert list(table["wave"]) == [0, 1, 2]
+    # the efficiency stage ran the user model itself: every scheme and size, each
+    # training on the runs that did not fail (fewer than it spent)
+    efficiency = pd.read_csv(workdir / "results/toy_waves/design/efficiency.csv")
+    assert sorted(zip(efficiency["scheme"], efficiency["runs"], strict=True)) == [
+        ("adaptive", 16), ("adaptive", 32), ("sobol", 16), ("sobol", 32)]
+    assert (efficiency["pool_median"] < efficiency["runs"]).all()
+    assert (efficiency["pool_median"] > 0).all()
+    assert efficiency["lowest_q2_median"].notna().all()

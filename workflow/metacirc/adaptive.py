@@ -305,6 +305,7 @@ def propose_wave(
     seed: int,
     train_on: str = "physiological",
     test: pd.DataFrame | None = None,
+    weigh_success: bool = True,
 ) -> tuple[pd.DataFrame, dict[str, Any]]:
     """The design of wave ``wave`` (``sample_id`` numbered from 0 within the wave, as a
     shard merge expects; :func:`assemble_waves` numbers the runs on across waves) and its
@@ -313,7 +314,9 @@ def propose_wave(
     ``runs``: every run of the earlier waves (inputs, ``status``, outputs); ``stopped``:
     whether an earlier wave stopped the design; ``space`` carries the study's filter
     ranges; ``test``: the entry's independent test rows, to measure the emulator's error
-    (or None).
+    (or None); ``weigh_success`` False scores every candidate as if its run were sure to
+    land in the pool (the classifier left out: an ablation for
+    ``benchmarks/bench_success_weighting.py``, not a study setting).
     """
     start = time.perf_counter()
     size = 0 if stopped else settings.wave_runs(wave)
@@ -326,7 +329,8 @@ def propose_wave(
     elif size == 0:
         design = _empty(names)
     else:
-        design, found = _adaptive_wave(space, settings, runs, size, seed, train_on, test)
+        design, found = _adaptive_wave(space, settings, runs, size, seed, train_on, test,
+                                       weigh_success)
         summary.update(found)
         if settings.target is not None and found["estimated_p99_rel_error"] <= settings.target:
             # the emulator is as good as asked: this wave and those after it run nothing
@@ -344,7 +348,7 @@ def _empty(names: list[str]) -> pd.DataFrame:
                          **{n: np.zeros(0) for n in names}})
 
 
-def _adaptive_wave(space, settings, runs, size, seed, train_on, test):
+def _adaptive_wave(space, settings, runs, size, seed, train_on, test, weigh_success=True):
     rng = np.random.default_rng(seed)
     in_pool = pool_flags(runs, space, train_on)
     scalars = [o.name for o in space.scalar_outputs if o.name in runs.columns]
@@ -368,8 +372,9 @@ def _adaptive_wave(space, settings, runs, size, seed, train_on, test):
     gain = emulator.variance_reduction(unit_pool, reference)
     score = gain / gain.max() if gain.max() > 0 else gain
     unit_runs = _unit(space, runs)
-    probability = success_probability(unit_runs, in_pool, unit_pool,
-                                      int(rng.integers(2**31)))
+    classifier_seed = int(rng.integers(2**31))  # drawn either way: the same later seeds
+    probability = (success_probability(unit_runs, in_pool, unit_pool, classifier_seed)
+                   if weigh_success else np.ones(len(unit_pool)))
     relative = relative_error_outputs(values)
     estimate, worst = estimated_p99_relative_error(mean, sd, emulator.outputs, relative,
                                                    probability, rng)

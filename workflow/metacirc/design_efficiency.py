@@ -222,17 +222,22 @@ def score_runs(space: ParameterSpace, runs: pd.DataFrame, test: pd.DataFrame, tr
     table = metrics_table(test[outputs], predicted[outputs],
                           test["sample_id"].to_numpy()).set_index("output")
     varying = table.loc[~table["constant"].astype(bool)]
-    relative = varying.loc[~varying["crosses_zero"].astype(bool)]
+    if varying.empty:
+        raise ValueError(f"every scalar output ({', '.join(outputs)}) is constant on the test "
+                         f"set; there is no accuracy to compare")
+    # a relative error means nothing for an output that crosses zero: where every output
+    # does, the worst p99 is undefined (NaN), not an error
+    relative = varying.loc[~varying["crosses_zero"].astype(bool), "p99_rel_error"]
     return {
         "runs": len(runs),
         "pool": len(train),
         "lowest_q2": float(varying["q2"].min()),
         "lowest_q2_output": str(varying["q2"].idxmin()),
-        "worst_p99": float(relative["p99_rel_error"].max()),
-        "worst_p99_output": str(relative["p99_rel_error"].idxmax()),
+        "worst_p99": float(relative.max()) if len(relative) else float("nan"),
+        "worst_p99_output": str(relative.idxmax()) if len(relative) else "",
         "fit_seconds": round(surrogate.fit_seconds, 2),
         "q2": {k: round(float(v), 6) for k, v in varying["q2"].items()},
-        "p99": {k: round(float(v), 6) for k, v in relative["p99_rel_error"].items()},
+        "p99": {k: round(float(v), 6) for k, v in relative.items()},
     }
 
 
@@ -397,6 +402,10 @@ def summarise(per_seed: pd.DataFrame) -> pd.DataFrame:
         entry: dict[str, Any] = {"scheme": scheme, "runs": int(n), "seeds": len(group)}
         for metric in SUMMARY_METRICS:
             values = group[metric].to_numpy(float)
+            if np.isnan(values).all():  # a worst p99 where no output keeps one sign
+                entry.update({f"{metric}_{end}": float("nan") for end in ("median", "min",
+                                                                          "max")})
+                continue
             entry.update({f"{metric}_median": float(np.median(values)),
                           f"{metric}_min": float(values.min()),
                           f"{metric}_max": float(values.max())})
@@ -426,6 +435,11 @@ def plot_efficiency(table: pd.DataFrame, path: str | Path, title: str) -> None:
     panels = [("lowest_q2", "1 − lowest Q² (test set)", lambda v: 1.0 - v),
               ("worst_p99", "worst p99 relative error (test set)", lambda v: v)]
     for axis, (metric, label, transform) in zip(axes, panels, strict=True):
+        if table[f"{metric}_median"].isna().all():  # no output keeps one sign: no p99
+            axis.text(0.5, 0.5, "no output keeps one sign:\nno relative error",
+                      ha="center", va="center", transform=axis.transAxes)
+            axis.set_axis_off()
+            continue
         for scheme in SCHEMES:
             part = table[table["scheme"] == scheme]
             if part.empty:
