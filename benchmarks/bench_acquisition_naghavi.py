@@ -37,8 +37,11 @@ Run from the repository root after ``bench_designs_naghavi.py`` filled its cache
 
     python benchmarks/bench_acquisition_naghavi.py --cache /work/naghavi_runs
 
-(about 25 minutes on 2 cores with ``--processes 2``; it exits with status 77 when the cache
+(about 13 minutes on 2 cores with ``--processes 2``; it exits with status 77 when the cache
 lacks the runs). Writes ``benchmarks/results/bench_acquisition_naghavi.json``.
+``--errors-only`` (seconds, no fit) writes where the cached NNs of
+``bench_designs_naghavi.py`` err, ``bench_acquisition_naghavi_errors.json``: the share of
+``lv_pressure_min``'s squared error on the worst 5 % of test points, per design.
 """
 
 from __future__ import annotations
@@ -241,6 +244,42 @@ def cached_sobol(cache: Path, replicates: int, test: pd.DataFrame) -> list[dict[
     return rows
 
 
+def error_concentration(cache: Path, replicates: int, test: pd.DataFrame,
+                        output: str = "lv_pressure_min", share: float = 0.05) -> dict[str, Any]:
+    """Where the NN errs, from the cached test-set predictions of
+    ``bench_designs_naghavi.py`` (no fit): per design, the share of the squared error of
+    ``output`` held by the ``share`` of test points with the largest one, and how many of
+    those points are also among replicate 0's 1,024-run Sobol' design's; per input, the mean
+    unit coordinate of that design's worst points (uniform: 0.5)."""
+    from bench_designs_naghavi import NaghaviStudy
+
+    study = NaghaviStudy(1)
+    observed = test[output].to_numpy(float)
+    count = max(1, round(share * len(test)))
+    worst: dict[str, np.ndarray] = {}
+    held: dict[str, float] = {}
+    for k in range(replicates):
+        for label in (f"sobol_{k}_512", f"sobol_{k}_1024", f"adaptive_{k}_512"):
+            path = cache / "predictions" / f"{label}.parquet"
+            if not path.is_file():
+                continue
+            squared = (read_table(path)[output].to_numpy(float) - observed) ** 2
+            order = np.argsort(squared)[::-1]
+            worst[label] = order[:count]
+            held[label] = round(float(squared[order[:count]].sum() / squared.sum()), 4)
+    reference = "sobol_0_1024"
+    if reference not in worst:
+        return {}
+    unit = study.unit(test)[worst[reference]].mean(axis=0)
+    return {"output": output, "share_of_test_points": share, "points": count,
+            "share_of_squared_error": held,
+            f"points_shared_with_{reference}": {
+                label: int(np.intersect1d(points, worst[reference]).size)
+                for label, points in worst.items()},
+            f"mean_unit_coordinate_of_{reference}_worst": {
+                name: round(float(v), 3) for name, v in zip(study.inputs, unit, strict=True)}}
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--cache", type=Path,
@@ -249,12 +288,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--replicates", type=int, default=3)
     parser.add_argument("--rules", nargs="+", default=list(RULES), choices=RULES)
     parser.add_argument("--processes", type=int, default=2)
+    parser.add_argument("--errors-only", action="store_true",
+                        help="only where the cached NNs err (no fit, seconds): "
+                             f"benchmarks/results/{NAME}_errors.json")
     args = parser.parse_args(argv)
     try:
         test, _ = load(args.cache, args.replicates)
     except FileNotFoundError as error:
         print(f"skipped: {error} (run bench_designs_naghavi.py --cache {args.cache} first)")
         raise SystemExit(77) from None
+    if args.errors_only:
+        found = error_concentration(args.cache, args.replicates, test)
+        print(json.dumps(found, indent=1), flush=True)
+        record(f"{NAME}_errors", found)
+        return
     started = time.perf_counter()
     jobs = [(rule, k) for k in range(args.replicates) for rule in args.rules]
     rows: list[dict[str, Any]] = []
