@@ -9,7 +9,7 @@ the Saltelli runs violate a constraint and about 6 % more fall outside the physi
 ranges.
 
 For each of ``--seeds`` replicates, two adaptive designs with the same seeds
-(:func:`metacirc.adaptive.propose_wave`; wave 0 ``--initial`` Sobol' runs, then waves of
+(:func:`metacirc.design_efficiency.adaptive_design`; wave 0 ``--initial`` Sobol' runs, then waves of
 ``--batch``, budget ``--budget``, 4,096 candidates): one as the workflow runs it (the
 random-forest classifier's probability that a run lands in the pool multiplies each
 candidate's score), one with ``weigh_success=False`` (every candidate scored as if its run
@@ -46,8 +46,8 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_designs import Study, plain
-from metacirc.adaptive import AdaptiveSettings, assemble_waves, propose_wave
-from metacirc.design_efficiency import score_runs
+from metacirc.adaptive import AdaptiveSettings
+from metacirc.design_efficiency import adaptive_design, score_runs
 from metacirc.sampling import point_set_design
 from metacirc.study.seeds import derive_seed
 from metacirc.surrogates.threads import limit_threads
@@ -56,23 +56,6 @@ from record import record
 NAME = "bench_success_weighting"
 ENTRY = "liver"
 VARIANTS = {"weighted": True, "unweighted": False}
-
-
-def adaptive_runs(study: Study, settings: AdaptiveSettings, replicate: int,
-                  weigh_success: bool, test: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """One adaptive design wave by wave: its runs (``wave`` column) and waves table."""
-    designs, simulated, summaries = [], [], []
-    runs = pd.DataFrame({"sample_id": []})
-    for wave in range(settings.waves):
-        seed = seed_of(study, "adaptive", replicate, wave)
-        design, summary = propose_wave(study.space, settings, wave, runs, False, seed,
-                                       study.train_on, test, weigh_success=weigh_success)
-        designs.append(design)
-        simulated.append(study.simulate(design))
-        summaries.append(summary)
-        _, runs, _ = assemble_waves(designs, simulated, summaries)
-    _, runs, waves = assemble_waves(designs, simulated, summaries)
-    return runs, waves
 
 
 def seed_of(study: Study, *labels: object) -> int:
@@ -161,7 +144,10 @@ def main(argv: list[str] | None = None) -> None:
         designs = {}
         for variant, weigh in VARIANTS.items():
             start = time.perf_counter()
-            runs, waves = adaptive_runs(study, settings, k, weigh, test)
+            runs, waves, _ = adaptive_design(
+                study.space, settings, study.simulate, test, study.train_on,
+                lambda wave, k=k: seed_of(study, "adaptive", k, wave), lambda line: None, k,
+                weigh_success=weigh)
             designs[variant] = runs
             later = (runs["wave"] > 0).to_numpy()
             row = {"variant": variant, "seed": k, **measure(study, runs, test, k, later),

@@ -348,7 +348,7 @@ def design_efficiency(
     if "adaptive" in settings.schemes:
         proposal = 0.0
         for k in replicates:
-            runs, waves, spent = _adaptive_design(space, settings.adaptive, run, test,
+            runs, waves, spent = adaptive_design(space, settings.adaptive, run, test,
                                                   train_on, lambda *w, k=k: seed_of(
                                                       "adaptive", k, *w), say, k)
             proposal += spent
@@ -367,12 +367,13 @@ def design_efficiency(
     return result
 
 
-def _adaptive_design(space: ParameterSpace, settings: AdaptiveSettings, run: Simulate,
-                     test: pd.DataFrame, train_on: str, seed_of: Callable[..., int],
-                     say: Callable[[str], None], replicate: int
-                     ) -> tuple[pd.DataFrame, pd.DataFrame, float]:
-    """One adaptive design run wave by wave in this process: its runs (wave order), its
-    waves table and the seconds its proposals took."""
+def adaptive_design(space: ParameterSpace, settings: AdaptiveSettings, run: Simulate,
+                    test: pd.DataFrame, train_on: str, seed_of: Callable[..., int],
+                    say: Callable[[str], None], replicate: int, weigh_success: bool = True
+                    ) -> tuple[pd.DataFrame, pd.DataFrame, float]:
+    """One adaptive design run wave by wave in this process (wave ``w`` proposed with seed
+    ``seed_of(w)``; ``weigh_success`` as in :func:`~metacirc.adaptive.propose_wave`): its
+    runs (wave order), its waves table and the seconds its proposals took."""
     designs, simulated, summaries = [], [], []
     runs = pd.DataFrame({"sample_id": []})
     proposal = 0.0
@@ -380,7 +381,7 @@ def _adaptive_design(space: ParameterSpace, settings: AdaptiveSettings, run: Sim
     for wave in range(settings.waves):
         start = time.perf_counter()
         design, summary = propose_wave(space, settings, wave, runs, stopped, seed_of(wave),
-                                       train_on, test)
+                                       train_on, test, weigh_success=weigh_success)
         proposal += time.perf_counter() - start
         stopped = bool(summary["stopped"])
         table = run(design) if len(design) else design.iloc[:0]
