@@ -8,13 +8,15 @@ filter) is the built-in model whose runs do leave the pool: in the default study
 the Saltelli runs violate a constraint and about 6 % more fall outside the physiological
 ranges.
 
-For each of ``--seeds`` replicates, two adaptive designs with the same seeds
+For each of ``--seeds`` replicates, three adaptive designs with the same seeds
 (:func:`metacirc.design_efficiency.adaptive_design`; wave 0 ``--initial`` Sobol' runs, then waves of
-``--batch``, budget ``--budget``, 4,096 candidates): one as the workflow runs it (the
-random-forest classifier's probability that a run lands in the pool multiplies each
-candidate's score), one with ``weigh_success=False`` (every candidate scored as if its run
-were sure to land). Wave 0 is the same Sobol' design in both. Beside them, a scrambled-Sobol'
-design of the budget (its seed per replicate).
+``--batch``, budget ``--budget``, 4,096 candidates), which differ in ``success_power``: one
+as the workflow runs it (``weighted``, 1: the random-forest classifier's probability that a
+run lands in the pool multiplies each candidate's score), one with that probability's square
+root (``tempered``, 0.5: a candidate with a chance of 0.5 keeps 71 % of its score instead of
+half, so more runs reach the pool's edge), one without it (``unweighted``, 0: every candidate
+scored as if its run were sure to land). Wave 0 is the same Sobol' design in all three.
+Beside them, a scrambled-Sobol' design of the budget (its seed per replicate).
 
 Measured per replicate: the share of the runs of waves 1.. that land in the pool (the
 weighting's direct effect), the pool rows among the budget's runs, and the study's NN
@@ -24,11 +26,11 @@ rows): the lowest Q² and the worst p99 relative error
 (:func:`metacirc.design_efficiency.score_runs`). Per variant the median and min/max over
 the replicates. For seed 0, where the weighted design's worst p99 output errs
 (:func:`pool_edge`): the test points split by their chance of landing in the pool, the
-p99 error and the distance to the nearest training run on each part, weighted against
-Sobol'.
+p99 error and the distance to the nearest training run on each part, weighted and
+tempered against Sobol'.
 
 Run from the repository root: ``python benchmarks/bench_success_weighting.py`` (about
-6 minutes on 2 cores; ``--seeds 1 --budget 500`` for a small check). Writes
+10 minutes on 2 cores; ``--seeds 1 --budget 500`` for a small check). Writes
 ``benchmarks/results/bench_success_weighting.json``.
 """
 
@@ -55,7 +57,8 @@ from record import record
 
 NAME = "bench_success_weighting"
 ENTRY = "liver"
-VARIANTS = {"weighted": True, "unweighted": False}
+#: the designs compared, by their ``success_power``
+VARIANTS = {"weighted": 1.0, "unweighted": 0.0, "tempered": 0.5}
 
 
 def seed_of(study: Study, *labels: object) -> int:
@@ -142,15 +145,16 @@ def main(argv: list[str] | None = None) -> None:
     edge: dict[str, Any] = {}
     for k in range(args.seeds):
         designs = {}
-        for variant, weigh in VARIANTS.items():
+        for variant, power in VARIANTS.items():
             start = time.perf_counter()
             runs, waves, _ = adaptive_design(
                 study.space, settings, study.simulate, test, study.train_on,
                 lambda wave, k=k: seed_of(study, "adaptive", k, wave), lambda line: None, k,
-                weigh_success=weigh)
+                success_power=power)
             designs[variant] = runs
             later = (runs["wave"] > 0).to_numpy()
-            row = {"variant": variant, "seed": k, **measure(study, runs, test, k, later),
+            row = {"variant": variant, "success_power": power, "seed": k,
+                   **measure(study, runs, test, k, later),
                    "seconds": round(time.perf_counter() - start, 1)}
             rows.append(row)
             waves_out[f"{variant}_{k}"] = plain(waves[["wave", "runs", "pool_runs",
@@ -162,11 +166,13 @@ def main(argv: list[str] | None = None) -> None:
         sobol = study.simulate(point_set_design(study.space, "sobol", args.budget,
                                                 seed_of(study, "sobol", k)))
         later = np.arange(len(sobol)) >= args.initial  # the rows a later wave would hold
-        rows.append({"variant": "sobol", "seed": k, **measure(study, sobol, test, k, later),
-                     "seconds": None})
+        rows.append({"variant": "sobol", "success_power": None, "seed": k,
+                     **measure(study, sobol, test, k, later), "seconds": None})
         if k == 0:  # where the weighted design's worst p99 output errs (the pool's edge)
-            worst = rows[-3]["worst_p99_output"]
-            edge = pool_edge(study, {"weighted": designs["weighted"], "sobol": sobol}, test,
+            worst = next(row["worst_p99_output"] for row in rows
+                         if row["variant"] == "weighted" and row["seed"] == k)
+            edge = pool_edge(study, {"weighted": designs["weighted"],
+                                     "tempered": designs["tempered"], "sobol": sobol}, test,
                              k, worst)
             print(f"seed 0, {worst} by the chance of landing in the pool: {edge}", flush=True)
         print(f"sobol seed {k}: pool {rows[-1]['pool']} of {args.budget}, lowest Q2 "

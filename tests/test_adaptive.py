@@ -136,9 +136,17 @@ def test_a_wave_keeps_away_from_where_runs_fail():
     assert row["mean_success_probability"] < 0.8
     # the ablation of bench_success_weighting.py: without the classifier the same wave
     # spends most of its runs where they fail (ALC points to the box the GP has not seen)
-    blind, blind_row = propose_wave(space, settings, 1, runs, False, 4, weigh_success=False)
+    blind, blind_row = propose_wave(space, settings, 1, runs, False, 4, success_power=0.0)
     assert (blind["x1"] > 0.5).mean() >= 0.5  # 1.0 here, where the GP knows nothing
     assert blind_row["mean_success_probability"] == 1.0
+    # a tempered weight (the probability to the power 0.25) lies between the two
+    tempered, tempered_row = propose_wave(space, settings, 1, runs, False, 4, success_power=0.25)
+    share = {name: float((wave["x1"] > 0.5).mean())
+             for name, wave in (("weighted", design), ("tempered", tempered), ("blind", blind))}
+    assert share["weighted"] < share["tempered"] < share["blind"], share  # 0, 0.29, 1
+    assert row["mean_success_probability"] < tempered_row["mean_success_probability"] < 1.0
+    with pytest.raises(ValueError, match="success_power"):
+        propose_wave(space, settings, 1, runs, False, 4, success_power=-1.0)
 
 
 def test_the_physiological_ranges_count_as_failures_when_training_on_them():

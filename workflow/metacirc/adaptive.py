@@ -305,7 +305,7 @@ def propose_wave(
     seed: int,
     train_on: str = "physiological",
     test: pd.DataFrame | None = None,
-    weigh_success: bool = True,
+    success_power: float = 1.0,
 ) -> tuple[pd.DataFrame, dict[str, Any]]:
     """The design of wave ``wave`` (``sample_id`` numbered from 0 within the wave, as a
     shard merge expects; :func:`assemble_waves` numbers the runs on across waves) and its
@@ -314,10 +314,15 @@ def propose_wave(
     ``runs``: every run of the earlier waves (inputs, ``status``, outputs); ``stopped``:
     whether an earlier wave stopped the design; ``space`` carries the study's filter
     ranges; ``test``: the entry's independent test rows, to measure the emulator's error
-    (or None); ``weigh_success`` False scores every candidate as if its run were sure to
-    land in the pool (the classifier left out: an ablation for
-    ``benchmarks/bench_success_weighting.py``, not a study setting).
+    (or None); ``success_power``: a candidate's weight is its probability of landing in
+    the pool to this power: 1 (the workflow's), 0 (every candidate scored as if its run were
+    sure to land, the classifier left out) or between (a tempered weight, which lets more
+    runs to the pool's edge): a keyword for ``benchmarks/bench_success_weighting.py``, not a
+    study setting.
     """
+    if not success_power >= 0.0:
+        raise ValueError(f"success_power: {success_power!r} is not a number >= 0 (1 the "
+                         f"workflow's weight, 0 none)")
     start = time.perf_counter()
     size = 0 if stopped else settings.wave_runs(wave)
     summary: dict[str, Any] = {column: np.nan for column in WAVE_COLUMNS}
@@ -330,7 +335,7 @@ def propose_wave(
         design = _empty(names)
     else:
         design, found = _adaptive_wave(space, settings, runs, size, seed, train_on, test,
-                                       weigh_success)
+                                       success_power)
         summary.update(found)
         if settings.target is not None and found["estimated_p99_rel_error"] <= settings.target:
             # the emulator is as good as asked: this wave and those after it run nothing
@@ -348,7 +353,7 @@ def _empty(names: list[str]) -> pd.DataFrame:
                          **{n: np.zeros(0) for n in names}})
 
 
-def _adaptive_wave(space, settings, runs, size, seed, train_on, test, weigh_success=True):
+def _adaptive_wave(space, settings, runs, size, seed, train_on, test, success_power=1.0):
     rng = np.random.default_rng(seed)
     in_pool = pool_flags(runs, space, train_on)
     scalars = [o.name for o in space.scalar_outputs if o.name in runs.columns]
@@ -374,7 +379,9 @@ def _adaptive_wave(space, settings, runs, size, seed, train_on, test, weigh_succ
     unit_runs = _unit(space, runs)
     classifier_seed = int(rng.integers(2**31))  # drawn either way: the same later seeds
     probability = (success_probability(unit_runs, in_pool, unit_pool, classifier_seed)
-                   if weigh_success else np.ones(len(unit_pool)))
+                   if success_power else np.ones(len(unit_pool)))
+    if success_power not in (0.0, 1.0):
+        probability = probability ** float(success_power)
     relative = relative_error_outputs(values)
     estimate, worst = estimated_p99_relative_error(mean, sd, emulator.outputs, relative,
                                                    probability, rng)

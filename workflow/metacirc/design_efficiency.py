@@ -369,10 +369,10 @@ def design_efficiency(
 
 def adaptive_design(space: ParameterSpace, settings: AdaptiveSettings, run: Simulate,
                     test: pd.DataFrame, train_on: str, seed_of: Callable[..., int],
-                    say: Callable[[str], None], replicate: int, weigh_success: bool = True
+                    say: Callable[[str], None], replicate: int, success_power: float = 1.0
                     ) -> tuple[pd.DataFrame, pd.DataFrame, float]:
     """One adaptive design run wave by wave in this process (wave ``w`` proposed with seed
-    ``seed_of(w)``; ``weigh_success`` as in :func:`~metacirc.adaptive.propose_wave`): its
+    ``seed_of(w)``; ``success_power`` as in :func:`~metacirc.adaptive.propose_wave`): its
     runs (wave order), its waves table and the seconds its proposals took."""
     designs, simulated, summaries = [], [], []
     runs = pd.DataFrame({"sample_id": []})
@@ -381,7 +381,7 @@ def adaptive_design(space: ParameterSpace, settings: AdaptiveSettings, run: Simu
     for wave in range(settings.waves):
         start = time.perf_counter()
         design, summary = propose_wave(space, settings, wave, runs, stopped, seed_of(wave),
-                                       train_on, test, weigh_success=weigh_success)
+                                       train_on, test, success_power=success_power)
         proposal += time.perf_counter() - start
         stopped = bool(summary["stopped"])
         table = run(design) if len(design) else design.iloc[:0]
