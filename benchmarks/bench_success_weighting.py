@@ -24,13 +24,15 @@ weighting's direct effect), the pool rows among the budget's runs, and the study
 independent test set (``--test-runs`` Sobol' runs of a seed of their own, their pool
 rows): the lowest Q² and the worst p99 relative error
 (:func:`metacirc.design_efficiency.score_runs`). Per variant the median and min/max over
-the replicates. For seed 0, where the weighted design's worst p99 output errs
-(:func:`pool_edge`): the test points split by their chance of landing in the pool, the
-p99 error and the distance to the nearest training run on each part, weighted and
-tempered against Sobol'.
+the replicates, and over every NN seed of every replicate. For seed 0, where the weighted
+design's worst p99 output errs (:func:`pool_edge`): the test points split by their chance
+of landing in the pool, the p99 error and the distance to the nearest training run on each
+part, weighted and tempered against Sobol'. And how much of a difference between two
+designs is the NN's own seed (:func:`nn_seed_spread`): each design of each replicate scored
+again with ``--nn-seeds`` other NN seeds, the same runs.
 
 Run from the repository root: ``python benchmarks/bench_success_weighting.py`` (about
-10 minutes on 2 cores; ``--seeds 1 --budget 500`` for a small check). Writes
+11 minutes on 2 cores; ``--seeds 1 --budget 500`` for a small check). Writes
 ``benchmarks/results/bench_success_weighting.json``.
 """
 
@@ -77,6 +79,18 @@ def measure(study: Study, runs: pd.DataFrame, test: pd.DataFrame, replicate: int
             "later_statuses": {str(k): int(v) for k, v in statuses.items()},
             **{k: found[k] for k in ("runs", "pool", "lowest_q2", "lowest_q2_output",
                                      "worst_p99", "worst_p99_output", "q2", "p99")}}
+
+
+def nn_seed_spread(study: Study, runs: pd.DataFrame, test: pd.DataFrame, replicate: int,
+                   seeds: int) -> dict[str, Any]:
+    """The lowest Q² and worst p99 of the NN on the pool rows of ``runs`` with ``seeds``
+    NN seeds other than the replicate's (the same runs, the same test set)."""
+    found = [score_runs(study.space, runs, test, study.train_on, "nn", None,
+                        seed_of(study, "nn", replicate, "other", j), threads=1)
+             for j in range(seeds)]
+    return {"lowest_q2": [f["lowest_q2"] for f in found],
+            "worst_p99": [f["worst_p99"] for f in found],
+            "worst_p99_output": [f["worst_p99_output"] for f in found]}
 
 
 def pool_edge(study: Study, designs: dict[str, pd.DataFrame], test: pd.DataFrame,
@@ -126,6 +140,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--initial", type=int, default=250)
     parser.add_argument("--batch", type=int, default=250)
     parser.add_argument("--test-runs", type=int, default=2048)
+    parser.add_argument("--nn-seeds", type=int, default=3,
+                        help="other NN seeds per design, for the NN's own spread")
     args = parser.parse_args(argv)
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
     limit_threads(1)
@@ -155,7 +171,8 @@ def main(argv: list[str] | None = None) -> None:
             later = (runs["wave"] > 0).to_numpy()
             row = {"variant": variant, "success_power": power, "seed": k,
                    **measure(study, runs, test, k, later),
-                   "seconds": round(time.perf_counter() - start, 1)}
+                   "seconds": round(time.perf_counter() - start, 1),
+                   "other_nn_seeds": nn_seed_spread(study, runs, test, k, args.nn_seeds)}
             rows.append(row)
             waves_out[f"{variant}_{k}"] = plain(waves[["wave", "runs", "pool_runs",
                                                        "mean_success_probability"]]
@@ -167,7 +184,9 @@ def main(argv: list[str] | None = None) -> None:
                                                 seed_of(study, "sobol", k)))
         later = np.arange(len(sobol)) >= args.initial  # the rows a later wave would hold
         rows.append({"variant": "sobol", "success_power": None, "seed": k,
-                     **measure(study, sobol, test, k, later), "seconds": None})
+                     **measure(study, sobol, test, k, later),
+                     "other_nn_seeds": nn_seed_spread(study, sobol, test, k, args.nn_seeds),
+                     "seconds": None})
         if k == 0:  # where the weighted design's worst p99 output errs (the pool's edge)
             worst = next(row["worst_p99_output"] for row in rows
                          if row["variant"] == "weighted" and row["seed"] == k)
@@ -186,6 +205,12 @@ def main(argv: list[str] | None = None) -> None:
             values = group[metric].to_numpy(float)
             entry[metric] = {"median": float(np.median(values)), "min": float(values.min()),
                              "max": float(values.max())}
+            if metric in ("lowest_q2", "worst_p99"):  # every NN seed of every replicate
+                every = np.concatenate([values, *(np.asarray(o[metric], float)
+                                                  for o in group["other_nn_seeds"])])
+                entry[f"{metric}_every_nn_seed"] = {
+                    "fits": len(every), "median": float(np.median(every)),
+                    "min": float(every.min()), "max": float(every.max())}
         summary.append(entry)
     for entry in summary:
         print(entry, flush=True)
