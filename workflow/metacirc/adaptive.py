@@ -378,10 +378,9 @@ def _adaptive_wave(space, settings, runs, size, seed, train_on, test, success_po
     score = gain / gain.max() if gain.max() > 0 else gain
     unit_runs = _unit(space, runs)
     classifier_seed = int(rng.integers(2**31))  # drawn either way: the same later seeds
+    # p ** 1.0 is p to the bit; power 0 needs no classifier
     probability = (success_probability(unit_runs, in_pool, unit_pool, classifier_seed)
-                   if success_power else np.ones(len(unit_pool)))
-    if success_power not in (0.0, 1.0):
-        probability = probability ** float(success_power)
+                   ** float(success_power) if success_power else np.ones(len(unit_pool)))
     relative = relative_error_outputs(values)
     estimate, worst = estimated_p99_relative_error(mean, sd, emulator.outputs, relative,
                                                    probability, rng)

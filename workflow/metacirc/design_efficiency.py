@@ -349,8 +349,8 @@ def design_efficiency(
         proposal = 0.0
         for k in replicates:
             runs, waves, spent = adaptive_design(space, settings.adaptive, run, test,
-                                                  train_on, lambda *w, k=k: seed_of(
-                                                      "adaptive", k, *w), say, k)
+                                                 train_on, lambda *w, k=k: seed_of(
+                                                     "adaptive", k, *w), say, k)
             proposal += spent
             result.runs[("adaptive", k)], result.waves[k] = runs, waves
             for n in settings.sizes:
