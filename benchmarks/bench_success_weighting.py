@@ -42,6 +42,7 @@ import argparse
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -164,9 +165,9 @@ def main(argv: list[str] | None = None) -> None:
         for variant, power in VARIANTS.items():
             start = time.perf_counter()
             runs, waves, _ = adaptive_design(
-                study.space, settings, study.simulate, test, study.train_on,
-                lambda wave, k=k: seed_of(study, "adaptive", k, wave), lambda line: None, k,
-                success_power=power)
+                study.space, replace(settings, success_power=power), study.simulate, test,
+                study.train_on, lambda wave, k=k: seed_of(study, "adaptive", k, wave),
+                lambda line: None, k)
             designs[variant] = runs
             later = (runs["wave"] > 0).to_numpy()
             row = {"variant": variant, "success_power": power, "seed": k,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +81,22 @@ def test_a_batch_of_zero_is_rejected_by_the_schema_naming_the_field(default_conf
         validate_config(config)
 
 
+def test_the_success_weight_is_a_design_setting_checked_before_any_job(default_config):
+    config = copy.deepcopy(default_config)
+    design = {"scheme": "adaptive", "initial": 10, "batch": 5, "budget": 20}
+    config["models"]["pah"]["design"] = {**design, "success_power": 0.5}
+    settings = model_settings(validate_config(config), "pah")
+    assert AdaptiveSettings.from_config(settings.adaptive).success_power == 0.5
+    config["models"]["pah"]["design"] = {**design, "success_power": -0.5}
+    with pytest.raises(ConfigError, match=r"models\.pah\.design\.success_power: -0\.5 is less "
+                                          r"than the minimum of 0"):
+        validate_config(config)
+    config["models"]["pah"].pop("design")
+    config["efficiency"] = {"success_power": -1}
+    with pytest.raises(ConfigError, match=r"efficiency\.success_power: -1 is less than"):
+        validate_config(config)
+
+
 def test_an_adaptive_entry_spends_its_budget(default_config):
     config = copy.deepcopy(default_config)
     config["models"]["pah"]["design"] = {"scheme": "adaptive", "initial": 100, "batch": 50,
@@ -136,17 +153,23 @@ def test_a_wave_keeps_away_from_where_runs_fail():
     assert row["mean_success_probability"] < 0.8
     # the ablation of bench_success_weighting.py: without the classifier the same wave
     # spends most of its runs where they fail (ALC points to the box the GP has not seen)
-    blind, blind_row = propose_wave(space, settings, 1, runs, False, 4, success_power=0.0)
+    blind, blind_row = propose_wave(space, replace(settings, success_power=0.0), 1, runs,
+                                    False, 4)
     assert (blind["x1"] > 0.5).mean() >= 0.5  # 1.0 here, where the GP knows nothing
     assert blind_row["mean_success_probability"] == 1.0
     # a tempered weight (the probability to the power 0.25) lies between the two
-    tempered, tempered_row = propose_wave(space, settings, 1, runs, False, 4, success_power=0.25)
+    tempered, tempered_row = propose_wave(space, replace(settings, success_power=0.25), 1,
+                                          runs, False, 4)
     share = {name: float((wave["x1"] > 0.5).mean())
              for name, wave in (("weighted", design), ("tempered", tempered), ("blind", blind))}
     assert share["weighted"] < share["tempered"] < share["blind"], share  # 0, 0.29, 1
     assert row["mean_success_probability"] < tempered_row["mean_success_probability"] < 1.0
-    with pytest.raises(ValueError, match="success_power"):
-        propose_wave(space, settings, 1, runs, False, 4, success_power=-1.0)
+    with pytest.raises(ValueError, match=r"design\.success_power: -1\.0; give a number >= 0"):
+        replace(settings, success_power=-1.0)
+    # a study's design section sets it (config: models.<entry>.design.success_power)
+    assert AdaptiveSettings.from_config({"scheme": "adaptive", "initial": 64, "batch": 24,
+                                         "budget": 200, "success_power": 0.25}
+                                        ).success_power == 0.25
 
 
 def test_the_physiological_ranges_count_as_failures_when_training_on_them():

@@ -133,6 +133,8 @@ def test_a_bad_design_block_is_rejected_naming_its_field(default_config, design,
          r"models\.pah\.design\.runs: an 'adaptive' design spends budget"),
         ({"scheme": "sobol", "runs": 100, "batch": 50},
          r"models\.pah\.design\.batch: only an 'adaptive' design takes batch"),
+        ({"scheme": "sobol", "runs": 100, "success_power": 0.5},
+         r"models\.pah\.design\.success_power: only an 'adaptive' design takes success_power"),
     ],
 )
 def test_runs_must_fit_the_scheme_before_any_job(default_config, design, expected):

@@ -76,6 +76,7 @@ def adaptive_problems(values: dict[str, Any], where: str = "design") -> list[str
     candidates = values.get("candidates") or 4096
     target = values.get("target")
     emulator_runs = values.get("emulator_runs") or 500
+    success_power = values.get("success_power")
     found = []
     if initial < 2:
         found.append(f"{where}.initial: {initial} runs; wave 0 needs at least 2")
@@ -91,6 +92,9 @@ def adaptive_problems(values: dict[str, Any], where: str = "design") -> list[str
         found.append(f"{where}.target: {target}; give a relative error > 0 (or null)")
     if emulator_runs < 10:
         found.append(f"{where}.emulator_runs: {emulator_runs}; give at least 10")
+    if success_power is not None and not success_power >= 0:
+        found.append(f"{where}.success_power: {success_power}; give a number >= 0 (1 the "
+                     f"probability of landing in the pool as it is, 0 none)")
     return found
 
 
@@ -101,7 +105,11 @@ class AdaptiveSettings:
     ``initial``: runs of wave 0; ``batch``: runs of each further wave; ``budget``: 0D runs
     in all (failed ones included); ``candidates``: the pool scored per wave; ``target``:
     stop once the spread-estimated 99th-percentile relative error is at most this (None:
-    spend the budget); ``emulator_runs``: the most runs a wave's GP is fitted on.
+    spend the budget); ``emulator_runs``: the most runs a wave's GP is fitted on;
+    ``success_power``: a candidate's weight is its probability of landing in the pool to
+    this power, 1 (the default: the probability as it is), 0 (the classifier left out:
+    every candidate scored as if its run were sure to land) or between (a tempered weight,
+    which lets more runs go to the pool's edge; ``benchmarks/bench_success_weighting.py``).
     """
 
     initial: int
@@ -110,6 +118,7 @@ class AdaptiveSettings:
     candidates: int = 4096
     target: float | None = None
     emulator_runs: int = 500
+    success_power: float = 1.0
 
     def __post_init__(self) -> None:
         problems = adaptive_problems(vars(self))
@@ -132,7 +141,8 @@ class AdaptiveSettings:
     @classmethod
     def from_config(cls, design: dict[str, Any]) -> AdaptiveSettings:
         """The settings of a validated ``design`` block (``scheme: adaptive``)."""
-        keys = ("initial", "batch", "budget", "candidates", "target", "emulator_runs")
+        keys = ("initial", "batch", "budget", "candidates", "target", "emulator_runs",
+                "success_power")
         return cls(**{key: design[key] for key in keys if design.get(key) is not None})
 
 
@@ -305,7 +315,6 @@ def propose_wave(
     seed: int,
     train_on: str = "physiological",
     test: pd.DataFrame | None = None,
-    success_power: float = 1.0,
 ) -> tuple[pd.DataFrame, dict[str, Any]]:
     """The design of wave ``wave`` (``sample_id`` numbered from 0 within the wave, as a
     shard merge expects; :func:`assemble_waves` numbers the runs on across waves) and its
@@ -314,15 +323,8 @@ def propose_wave(
     ``runs``: every run of the earlier waves (inputs, ``status``, outputs); ``stopped``:
     whether an earlier wave stopped the design; ``space`` carries the study's filter
     ranges; ``test``: the entry's independent test rows, to measure the emulator's error
-    (or None); ``success_power``: a candidate's weight is its probability of landing in
-    the pool to this power: 1 (the workflow's), 0 (every candidate scored as if its run were
-    sure to land, the classifier left out) or between (a tempered weight, which lets more
-    runs to the pool's edge): a keyword for ``benchmarks/bench_success_weighting.py``, not a
-    study setting.
+    (or None).
     """
-    if not success_power >= 0.0:
-        raise ValueError(f"success_power: {success_power!r} is not a number >= 0 (1 the "
-                         f"workflow's weight, 0 none)")
     start = time.perf_counter()
     size = 0 if stopped else settings.wave_runs(wave)
     summary: dict[str, Any] = {column: np.nan for column in WAVE_COLUMNS}
@@ -334,8 +336,7 @@ def propose_wave(
     elif size == 0:
         design = _empty(names)
     else:
-        design, found = _adaptive_wave(space, settings, runs, size, seed, train_on, test,
-                                       success_power)
+        design, found = _adaptive_wave(space, settings, runs, size, seed, train_on, test)
         summary.update(found)
         if settings.target is not None and found["estimated_p99_rel_error"] <= settings.target:
             # the emulator is as good as asked: this wave and those after it run nothing
@@ -353,7 +354,7 @@ def _empty(names: list[str]) -> pd.DataFrame:
                          **{n: np.zeros(0) for n in names}})
 
 
-def _adaptive_wave(space, settings, runs, size, seed, train_on, test, success_power=1.0):
+def _adaptive_wave(space, settings, runs, size, seed, train_on, test):
     rng = np.random.default_rng(seed)
     in_pool = pool_flags(runs, space, train_on)
     scalars = [o.name for o in space.scalar_outputs if o.name in runs.columns]
@@ -379,8 +380,9 @@ def _adaptive_wave(space, settings, runs, size, seed, train_on, test, success_po
     unit_runs = _unit(space, runs)
     classifier_seed = int(rng.integers(2**31))  # drawn either way: the same later seeds
     # p ** 1.0 is p to the bit; power 0 needs no classifier
-    probability = (success_probability(unit_runs, in_pool, unit_pool, classifier_seed)
-                   ** float(success_power) if success_power else np.ones(len(unit_pool)))
+    power = float(settings.success_power)
+    probability = (success_probability(unit_runs, in_pool, unit_pool, classifier_seed) ** power
+                   if power else np.ones(len(unit_pool)))
     relative = relative_error_outputs(values)
     estimate, worst = estimated_p99_relative_error(mean, sd, emulator.outputs, relative,
                                                    probability, rng)

@@ -96,7 +96,8 @@ def efficiency_problems(values: dict[str, Any], where: str = "efficiency") -> li
         found.append(f"{where}.sobol_sizes: {extra} holds a size below 2")
     if "adaptive" in schemes and sizes and min(sizes) >= 2:
         adaptive = {"initial": values.get("initial", 250), "batch": values.get("batch", 250),
-                    "budget": max(sizes), "candidates": values.get("candidates", 4096)}
+                    "budget": max(sizes), "candidates": values.get("candidates", 4096),
+                    "success_power": values.get("success_power", 1.0)}
         for problem in _adaptive_problems(adaptive, where):
             found.append(problem)
     return found
@@ -117,8 +118,9 @@ class EfficiencySettings:
     ``sizes``: 0D runs per design (every scheme); ``seeds``: replicates; ``schemes``: a
     subset of :data:`SCHEMES`; ``sobol_sizes``: further sizes for the Sobol' design alone
     (a reference beyond the others, 4,000 against adaptive at 2,000, say); ``initial``,
-    ``batch``, ``candidates``: the adaptive design's wave 0, later waves and candidate pool
-    (its budget is the largest size); ``method``: the metamodel trained (the study's NN).
+    ``batch``, ``candidates``, ``success_power``: the adaptive design's wave 0, later waves,
+    candidate pool and success weight (:class:`~metacirc.adaptive.AdaptiveSettings`; its
+    budget is the largest size); ``method``: the metamodel trained (the study's NN).
     """
 
     sizes: tuple[int, ...] = (250, 500, 1000, 2000)
@@ -128,6 +130,7 @@ class EfficiencySettings:
     initial: int = 250
     batch: int = 250
     candidates: int = 4096
+    success_power: float = 1.0
     method: str = "nn"
 
     def __post_init__(self) -> None:
@@ -154,12 +157,13 @@ class EfficiencySettings:
     def adaptive(self) -> AdaptiveSettings:
         """The adaptive design of each replicate."""
         return AdaptiveSettings(initial=self.initial, batch=self.batch, budget=self.largest,
-                                candidates=self.candidates)
+                                candidates=self.candidates, success_power=self.success_power)
 
     @classmethod
     def from_config(cls, section: dict[str, Any]) -> EfficiencySettings:
         """The settings of a validated ``efficiency`` section (its other keys ignored)."""
-        keys = ("sizes", "seeds", "schemes", "sobol_sizes", "initial", "batch", "candidates")
+        keys = ("sizes", "seeds", "schemes", "sobol_sizes", "initial", "batch", "candidates",
+                "success_power")
         return cls(**{k: tuple(section[k]) if isinstance(section[k], list) else section[k]
                       for k in keys if section.get(k) is not None})
 
@@ -369,11 +373,11 @@ def design_efficiency(
 
 def adaptive_design(space: ParameterSpace, settings: AdaptiveSettings, run: Simulate,
                     test: pd.DataFrame, train_on: str, seed_of: Callable[..., int],
-                    say: Callable[[str], None], replicate: int, success_power: float = 1.0
+                    say: Callable[[str], None], replicate: int
                     ) -> tuple[pd.DataFrame, pd.DataFrame, float]:
     """One adaptive design run wave by wave in this process (wave ``w`` proposed with seed
-    ``seed_of(w)``; ``success_power`` as in :func:`~metacirc.adaptive.propose_wave`): its
-    runs (wave order), its waves table and the seconds its proposals took."""
+    ``seed_of(w)``): its runs (wave order), its waves table and the seconds its proposals
+    took."""
     designs, simulated, summaries = [], [], []
     runs = pd.DataFrame({"sample_id": []})
     proposal = 0.0
@@ -381,7 +385,7 @@ def adaptive_design(space: ParameterSpace, settings: AdaptiveSettings, run: Simu
     for wave in range(settings.waves):
         start = time.perf_counter()
         design, summary = propose_wave(space, settings, wave, runs, stopped, seed_of(wave),
-                                       train_on, test, success_power=success_power)
+                                       train_on, test)
         proposal += time.perf_counter() - start
         stopped = bool(summary["stopped"])
         table = run(design) if len(design) else design.iloc[:0]

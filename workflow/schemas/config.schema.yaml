@@ -907,6 +907,12 @@ properties:
         minimum: 1
         default: 4096
         description: Candidates scored per adaptive wave.
+      success_power:
+        type: number
+        minimum: 0
+        description: >
+          The adaptive design's success weight, as an entry's design.success_power (default
+          1: the probability of landing in the pool as it is; 0 none; between tempered).
       threads:
         type: integer
         minimum: 1
@@ -1097,6 +1103,15 @@ $defs:
         type: integer
         minimum: 10
         description: adaptive only. The most runs each wave's GP is fitted on (default 500).
+      success_power:
+        type: number
+        minimum: 0
+        description: >
+          adaptive only. A candidate's score is multiplied by its probability of landing in
+          the training pool (a random forest on every run so far, failed ones counted) to
+          this power: 1 (the default) the probability as it is, 0 none (the classifier left
+          out), between a tempered weight that lets more runs go to the pool's edge
+          (benchmarks/bench_success_weighting.py).
   test_design:
     type: object
     additionalProperties: false

@@ -574,7 +574,8 @@ def design_problems(config: dict[str, Any], key: str) -> list[str]:
     design = config["models"][key].get("design") or {}
     scheme = design.get("scheme", "saltelli")
     where = f"config field models.{key}.design"
-    adaptive_keys = ("initial", "batch", "budget", "candidates", "target", "emulator_runs")
+    adaptive_keys = ("initial", "batch", "budget", "candidates", "target", "emulator_runs",
+                     "success_power")
     if scheme == "adaptive":
         missing = [k for k in ("initial", "batch", "budget") if design.get(k) is None]
         if missing:
