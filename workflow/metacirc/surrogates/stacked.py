@@ -33,7 +33,13 @@ default 128-128-64 network at batch 256 is bound by it (the fp32 batched product
 the core's peak, about 130 GFLOP/s): stacking saves the per-member fixed costs (tracing,
 dispatch, host round trips), not the arithmetic. On Model 1 (3,242 runs, one thread) five
 stacked members took 4.4 times one member's CPU time, the five fitted one after another
-5.2 times (``benchmarks/bench_ensemble.py``). A member that has stopped early is trained on
+5.2 times, on an Intel Xeon (2026-12-18, two seeds); on an AMD EPYC (Zen 3, 2026-12-22,
+one seed) the stack took 5.65 times and the five one after another 4.49 times: TensorFlow's
+batched products are slower there than its plain ones, and the stack costs 26 % more than
+the members fitted in turn (``benchmarks/bench_ensemble.py``; its JSON holds the latest
+run). Fitting the members in turn would change their last bits (about 1e-6 of a
+prediction, the plain products round otherwise), so the choice is one for every machine,
+not per machine. A member that has stopped early is trained on
 (its best frozen) until the last has stopped: the stack costs ``M`` times the longest run.
 """
 
