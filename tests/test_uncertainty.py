@@ -286,15 +286,15 @@ print(json.dumps([e.predict(x_test).to_numpy().tolist(),
 def test_ensemble_fit_does_not_depend_on_threads():
     """Seven members as stacks of four and three (STACK_SIZE 5), one after the other in
     this process (1 thread) or side by side in two worker processes (2 threads): the same
-    bits."""
+    bits. (Two processes that agree are also a rerun that agrees; the same seed in one
+    process is test_same_seed_same_ensemble_and_same_saved_spec.)"""
     pytest.importorskip("tensorflow")
     outputs = [
         subprocess.run([sys.executable, "-c", DETERMINISM, str(threads)], cwd=REPO,
                        capture_output=True, text=True, check=True, timeout=600).stdout
-        for threads in (1, 2, 1)
+        for threads in (1, 2)
     ]  # fmt: skip
-    one, two, again = (json.loads(o.strip().splitlines()[-1]) for o in outputs)
-    assert one == again  # same seed, same predictions
+    one, two = (json.loads(o.strip().splitlines()[-1]) for o in outputs)
     assert one == two
 
 
