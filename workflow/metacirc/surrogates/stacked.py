@@ -34,12 +34,14 @@ the core's peak, about 130 GFLOP/s): stacking saves the per-member fixed costs (
 dispatch, host round trips), not the arithmetic. On Model 1 (3,242 runs, one thread) five
 stacked members took 4.4 times one member's CPU time, the five fitted one after another
 5.2 times, on an Intel Xeon (2026-12-18, two seeds); on an AMD EPYC (Zen 3, 2026-12-22,
-one seed) the stack took 5.65 times and the five one after another 4.49 times: TensorFlow's
-batched products are slower there than its plain ones, and the stack costs 26 % more than
-the members fitted in turn (``benchmarks/bench_ensemble.py``; its JSON holds the latest
-run). Fitting the members in turn would change their last bits (about 1e-6 of a
-prediction, the plain products round otherwise), so the choice is one for every machine,
-not per machine. A member that has stopped early is trained on
+one seed) the stack took 5.65 times and the five one after another 4.49 times: there the
+stack costs 26 % more than the members fitted in turn (``benchmarks/bench_ensemble.py``;
+its JSON holds the latest run). Not because of the batched product itself: a loop of plain
+products per member in one compiled step measured the same there (1.16-1.19 against
+1.21-1.28 ms a member-step); why, is not measured. Fitting the members in turn would
+change their last bits on that CPU (see :mod:`metacirc.surrogates.ensemble`: a member's
+bits depend on its stack's size there), so the choice is one for every machine, not per
+machine. A member that has stopped early is trained on
 (its best frozen) until the last has stopped: the stack costs ``M`` times the longest run.
 """
 
